@@ -1,0 +1,113 @@
+"""Loading what earlier runs produced: trained policies and fitted dynamics models.
+
+Layout of the run directories that later commands read:
+
+* ``train-policy``: ``config.yaml`` (its resolved config: ``sim`` and ``policy``
+  choices), ``policy/`` (the final policy, written by the policy plugin's
+  ``Policy.save``), ``checkpoints/`` (periodic, ``last`` and ``best``) and, when kept,
+  ``transitions.h5``.
+* ``fit-dynamics``: ``config.yaml`` (``dynamics`` choice), ``model/`` (written by
+  ``DynamicsModel.save``) and ``dataset.json`` (the dataset's attributes: layout,
+  simulator and its options).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from . import registry
+from .config import DynamicsChoice, PolicyChoice, SimulatorChoice, load_choice
+from .errors import UserError
+from .runs import require_run_dir
+
+
+@dataclass
+class PolicyRun:
+    """A trained policy and the simulator settings it was trained with.
+
+    Attributes:
+        path: the run directory.
+        policy: the loaded policy.
+        sim: the simulator choice of the training run (name and full options).
+        policy_choice: the policy plugin choice (name and options).
+        weights: the directory the policy was loaded from (hashed into manifests).
+    """
+
+    path: Path
+    policy: Any
+    sim: SimulatorChoice
+    policy_choice: PolicyChoice
+    weights: Path
+
+
+@dataclass
+class DynamicsRun:
+    """A fitted dynamics model and where it came from."""
+
+    path: Path
+    model: Any
+    choice: DynamicsChoice
+    weights: Path
+    dataset_attrs: dict[str, Any]
+
+
+def read_run_config(path: Path) -> dict[str, Any]:
+    try:
+        data = yaml.safe_load((Path(path) / "config.yaml").read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise UserError(f"{path}/config.yaml is not valid YAML") from exc
+    if not isinstance(data, dict):
+        raise UserError(f"{path}/config.yaml does not hold a config mapping")
+    return data
+
+
+def load_policy_run(path: Path | None, device: Any, role: str = "--policy-run") -> PolicyRun:
+    """Load the final policy of a ``train-policy`` run directory.
+
+    Raises:
+        UserError: missing directory, not a train-policy run, or an unloadable policy.
+    """
+    path = require_run_dir(path, role, must_have="policy")
+    cfg = read_run_config(path)
+    if "policy" not in cfg or "sim" not in cfg:
+        raise UserError(f"{role}: {path} is not a train-policy run (no policy/sim in config)")
+    choice = PolicyChoice.model_validate(cfg["policy"])
+    factory = registry.load("policy", choice.name)
+    weights = path / "policy"
+    try:
+        policy = factory.load(weights, device)
+    except UserError:
+        raise
+    except Exception as exc:  # noqa: BLE001
+        raise UserError(f"{role}: cannot load the policy in {weights}: {exc}") from exc
+    return PolicyRun(path, policy, SimulatorChoice.model_validate(cfg["sim"]), choice, weights)
+
+
+def load_dynamics_run(path: Path | None, device: Any, role: str = "--dynamics-run") -> DynamicsRun:
+    """Load the fitted model of a ``fit-dynamics`` run directory.
+
+    Raises:
+        UserError: missing directory, not a fit-dynamics run, or an unloadable model.
+    """
+    import json
+
+    path = require_run_dir(path, role, must_have="model")
+    cfg = read_run_config(path)
+    if "dynamics" not in cfg:
+        raise UserError(f"{role}: {path} is not a fit-dynamics run (no dynamics in config)")
+    choice = DynamicsChoice.model_validate(cfg["dynamics"])
+    entry, factory, _opts = load_choice(choice, prefix="dynamics")
+    weights = path / "model"
+    try:
+        model = factory.load(weights, device)
+    except UserError:
+        raise
+    except Exception as exc:  # noqa: BLE001
+        raise UserError(f"{role}: cannot load the model in {weights}: {exc}") from exc
+    attrs_path = path / "dataset.json"
+    attrs = json.loads(attrs_path.read_text()) if attrs_path.exists() else {}
+    return DynamicsRun(path, model, choice, weights, attrs)

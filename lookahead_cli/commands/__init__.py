@@ -1,0 +1,1 @@
+"""The subcommands of the ``lookahead`` CLI, one module each."""

@@ -1,0 +1,13 @@
+"""``lookahead benchmark sim``."""
+
+from __future__ import annotations
+
+from ..errors import NotYetAvailable
+from .common import DebugOpt, JsonOpt, session_from
+
+
+def sim(json_out: JsonOpt = False, debug: DebugOpt = False) -> None:
+    """Not built yet."""
+    session = session_from("benchmark-sim", json_out=json_out, debug=debug)
+    with session.guard():
+        raise NotYetAvailable("benchmark sim is not built yet")

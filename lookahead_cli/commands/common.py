@@ -1,0 +1,205 @@
+"""What every subcommand shares: its options, config resolution, the run directory,
+error handling and report output.
+
+A command body looks like::
+
+    session = Session(command="collect", config=config, set_=set_, ...)
+    with session.guard():
+        resolved = session.resolve(CollectConfig, flags={"transitions": transitions})
+        run = session.open_run(resolved, tag="cube")
+        ...
+        session.finish(run, report, markdown)
+
+``guard`` turns a :class:`~lookahead_cli.errors.UserError` into one line on stderr and
+exit code 2 (a traceback with ``--debug``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import typer
+from rich.console import Console
+from rich.markdown import Markdown
+
+from .. import config as cfgmod
+from .. import runs
+from ..errors import UserError
+
+#: Progress, logs and errors go to stderr so that ``--json`` leaves stdout clean.
+err_console = Console(stderr=True)
+out_console = Console()
+
+# --------------------------------------------------------------------------- options
+
+ConfigOpt = Annotated[
+    Optional[list[Path]],
+    typer.Option(
+        "--config",
+        help="YAML config file; repeatable, deep-merged in order (later wins).",
+        show_default=False,
+    ),
+]
+SetOpt = Annotated[
+    Optional[list[str]],
+    typer.Option(
+        "--set",
+        help="Override one field, e.g. --set sim.options.density=2; repeatable, "
+        "applied after --config files; typed and validated.",
+        show_default=False,
+    ),
+]
+RunDirOpt = Annotated[
+    Optional[Path],
+    typer.Option("--run-dir", help="Where this run writes [default: runs/<command>/<time>].",
+                 show_default=False),
+]
+SeedOpt = Annotated[
+    Optional[int], typer.Option("--seed", help="Random seed [default: config's seed, 0].",
+                                show_default=False)
+]
+DeviceOpt = Annotated[
+    Optional[str],
+    typer.Option("--device", help="auto, cpu or cuda [default: auto].", show_default=False),
+]
+JsonOpt = Annotated[
+    bool,
+    typer.Option("--json", help="Print the report as one JSON object on stdout; "
+                 "progress and logs go to stderr."),
+]
+DebugOpt = Annotated[bool, typer.Option("--debug", help="Show tracebacks on errors.")]
+SimOpt = Annotated[
+    Optional[str],
+    typer.Option("--sim", help="Simulator plugin [default: pybullet].", show_default=False),
+]
+PolicyOpt = Annotated[
+    Optional[str],
+    typer.Option("--policy", help="Policy plugin [default: ppo].", show_default=False),
+]
+DynamicsOpt = Annotated[
+    Optional[str],
+    typer.Option("--dynamics", help="Dynamics-model plugin [default: mlp].", show_default=False),
+]
+PlannerOpt = Annotated[
+    Optional[str],
+    typer.Option("--planner", help="Planner plugin [default: lookahead].", show_default=False),
+]
+PolicyRunOpt = Annotated[
+    Optional[Path],
+    typer.Option("--policy-run", help="Run directory of a train-policy run.", show_default=False),
+]
+DynamicsRunOpt = Annotated[
+    Optional[Path],
+    typer.Option("--dynamics-run", help="Run directory of a fit-dynamics run.",
+                 show_default=False),
+]
+DatasetOpt = Annotated[
+    Optional[Path],
+    typer.Option("--dataset", help="Transition dataset (HDF5) from collect or train-policy.",
+                 show_default=False),
+]
+
+
+# --------------------------------------------------------------------------- session
+
+
+@dataclass
+class Session:
+    """The common options of one command invocation and what it does with them."""
+
+    command: str
+    config: list[Path] | None = None
+    set_: list[str] | None = None
+    run_dir: Path | None = None
+    seed: int | None = None
+    device: str | None = None
+    json_out: bool = False
+    debug: bool = False
+    plugin_flags: dict[str, str | None] = field(default_factory=dict)
+
+    @contextlib.contextmanager
+    def guard(self) -> Iterator[None]:
+        """Map user errors to one stderr line and exit code 2; Ctrl-C to exit 130."""
+        try:
+            yield
+        except UserError as exc:
+            if self.debug:
+                raise
+            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+            raise typer.Exit(code=exc.exit_code) from None
+        except KeyboardInterrupt:
+            if self.debug:
+                raise
+            err_console.print("interrupted", highlight=False)
+            raise typer.Exit(code=130) from None
+
+    def resolve(
+        self, model: type[cfgmod.CommandConfig], flags: dict[str, Any] | None = None,
+        load_plugins: bool = True,
+    ) -> cfgmod.Resolved:
+        """Resolve the command's config from defaults, files, --set and flags."""
+        all_flags: dict[str, Any] = {"seed": self.seed, "device": self.device}
+        for section, name in self.plugin_flags.items():
+            all_flags[f"{section}.name"] = name
+        all_flags.update(flags or {})
+        return cfgmod.resolve(
+            model, self.config, self.set_, all_flags, load_plugins=load_plugins
+        )
+
+    def open_run(self, resolved: cfgmod.Resolved, tag: str = "") -> runs.RunDir:
+        """Create the run directory and write ``config.yaml`` and a first manifest."""
+        path = self.run_dir or runs.default_run_dir(self.command, tag)
+        run = runs.RunDir(path, self.command)
+        run.seed = resolved.config.seed
+        for role, (entry, _factory, _opts) in resolved.plugins.items():
+            run.add_plugin(role, entry)
+        run.write_config(cfgmod.dump_yaml(resolved.config))
+        run.write_manifest("running")
+        err_console.print(f"run directory: {run.path}", highlight=False)
+        return run
+
+    def finish(
+        self, run: runs.RunDir | None, report: dict[str, Any], markdown: str = "",
+        status: str = "finished",
+    ) -> None:
+        """Write the final manifest and print the report (JSON or Markdown)."""
+        if run is not None:
+            report = {"run_dir": str(run.path), **report}
+            runs.atomic_write_json(run.file("report.json"), report)
+            if markdown:
+                runs.atomic_write_text(run.file("report.md"), markdown)
+            run.write_manifest(status)
+        if self.json_out:
+            sys.stdout.write(json.dumps(report, default=_json_default) + "\n")
+            sys.stdout.flush()
+        elif markdown:
+            out_console.print(Markdown(markdown))
+        else:
+            out_console.print_json(json.dumps(report, default=_json_default))
+
+
+def _json_default(obj: Any) -> Any:
+    try:
+        import numpy as np
+
+        if isinstance(obj, np.generic):
+            return obj.item()
+        if isinstance(obj, np.ndarray):
+            return obj.tolist()
+    except ImportError:  # pragma: no cover
+        pass
+    return str(obj)
+
+
+def session_from(command: str, **kw: Any) -> Session:
+    """A :class:`Session` from a command's keyword arguments (common ones only)."""
+    plugin_flags = {
+        key: kw.pop(key) for key in ("sim", "policy", "dynamics", "planner") if key in kw
+    }
+    return Session(command=command, plugin_flags=plugin_flags, **kw)
