@@ -1,0 +1,1 @@
+"""Transition datasets (HDF5): writer, reader, schema."""

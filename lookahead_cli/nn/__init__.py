@@ -1,0 +1,1 @@
+"""Small torch building blocks shared by plugins (normalisers)."""

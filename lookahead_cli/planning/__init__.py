@@ -1,0 +1,1 @@
+"""Model-Based Lookahead planning (the paper method) and its planner plugin."""

@@ -1,0 +1,1 @@
+"""Task mathematics shared by simulators and the planner."""

@@ -1,0 +1,1 @@
+"""Built-in lookahead plugin package lookahead_mlp."""
