@@ -6,6 +6,8 @@ The registry lists entry points without importing them (so a broken plugin never
 
 from __future__ import annotations
 
+import functools
+import sys
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
@@ -52,6 +54,12 @@ def _kind_of(name_or_group: str) -> str:
 
 
 def _entries(kind: str) -> list[PluginEntry]:
+    return list(_entries_cached(kind, tuple(sys.path)))
+
+
+@functools.lru_cache(maxsize=64)
+def _entries_cached(kind: str, path: tuple[str, ...]) -> tuple[PluginEntry, ...]:
+    """Entries of one kind, read once per ``sys.path`` (reading metadata is slow)."""
     group = GROUPS[kind]
     found: dict[tuple[str, str], PluginEntry] = {}
     for dist in metadata.distributions():
@@ -66,7 +74,7 @@ def _entries(kind: str) -> list[PluginEntry]:
                 key,
                 PluginEntry(kind, ep.name, ep.value, dist_name, dist.version or "?", ep),
             )
-    return sorted(found.values(), key=lambda e: (e.name, e.distribution))
+    return tuple(sorted(found.values(), key=lambda e: (e.name, e.distribution)))
 
 
 def list_plugins(kind: str | None = None) -> list[PluginEntry]:

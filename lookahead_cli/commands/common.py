@@ -27,6 +27,7 @@ from typing import Annotated, Any, Optional
 import typer
 from rich.console import Console
 from rich.markdown import Markdown
+from rich.markup import escape
 
 from .. import config as cfgmod
 from .. import runs
@@ -57,16 +58,16 @@ SetOpt = Annotated[
 ]
 RunDirOpt = Annotated[
     Optional[Path],
-    typer.Option("--run-dir", help="Where this run writes [default: runs/<command>/<time>].",
+    typer.Option("--run-dir", help="Where this run writes (default: runs/<command>/<time>).",
                  show_default=False),
 ]
 SeedOpt = Annotated[
-    Optional[int], typer.Option("--seed", help="Random seed [default: config's seed, 0].",
+    Optional[int], typer.Option("--seed", help="Random seed (default: config's seed, 0).",
                                 show_default=False)
 ]
 DeviceOpt = Annotated[
     Optional[str],
-    typer.Option("--device", help="auto, cpu or cuda [default: auto].", show_default=False),
+    typer.Option("--device", help="auto, cpu or cuda (default: auto).", show_default=False),
 ]
 JsonOpt = Annotated[
     bool,
@@ -76,19 +77,19 @@ JsonOpt = Annotated[
 DebugOpt = Annotated[bool, typer.Option("--debug", help="Show tracebacks on errors.")]
 SimOpt = Annotated[
     Optional[str],
-    typer.Option("--sim", help="Simulator plugin [default: pybullet].", show_default=False),
+    typer.Option("--sim", help="Simulator plugin (default: pybullet).", show_default=False),
 ]
 PolicyOpt = Annotated[
     Optional[str],
-    typer.Option("--policy", help="Policy plugin [default: ppo].", show_default=False),
+    typer.Option("--policy", help="Policy plugin (default: ppo).", show_default=False),
 ]
 DynamicsOpt = Annotated[
     Optional[str],
-    typer.Option("--dynamics", help="Dynamics-model plugin [default: mlp].", show_default=False),
+    typer.Option("--dynamics", help="Dynamics-model plugin (default: mlp).", show_default=False),
 ]
 PlannerOpt = Annotated[
     Optional[str],
-    typer.Option("--planner", help="Planner plugin [default: lookahead].", show_default=False),
+    typer.Option("--planner", help="Planner plugin (default: lookahead).", show_default=False),
 ]
 PolicyRunOpt = Annotated[
     Optional[Path],
@@ -131,7 +132,8 @@ class Session:
         except UserError as exc:
             if self.debug:
                 raise
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+            err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False,
+                              soft_wrap=True)
             raise typer.Exit(code=exc.exit_code) from None
         except KeyboardInterrupt:
             if self.debug:
