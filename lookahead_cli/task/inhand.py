@@ -1,0 +1,307 @@
+"""The in-hand reorientation task: state layout, observation, reward, success, fall.
+
+After the IsaacGymEnvs in-hand reorientation task (``ShadowHand``/``AllegroHand``) that
+the paper builds on: the object lies on the palm, a goal orientation is drawn, reaching
+it within ``success_tolerance`` earns a bonus and a new goal, and the episode ends when
+the object falls (its distance from the spawn point passes ``fall_distance``) or after
+``max_episode_steps``.
+
+Everything here is pure, batched torch: the simulator computes its reward with
+:meth:`InHandTask.reward` on every real transition, and the planner calls the same method
+on ~1e5 imagined rows at a time. Constant tensors are cached per device and dtype, so the
+methods follow their inputs' device.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any, Literal
+
+import torch
+from pydantic import Field
+
+from ..config import Options
+from ..contracts import StateLayout, Task
+from ..errors import UserError
+from . import quat
+
+
+class InHandTaskOptions(Options):
+    """Reward scales and episode rules of the in-hand task.
+
+    The reward of a transition ``(s, a, s')`` under goal ``g`` is::
+
+        dist_scale * |p(s') - p_spawn|
+        + rot_scale / (rot_dist(s', g) + rot_eps)
+        + action_penalty_scale * |a|^2
+        + action_smoothing_scale * |target(a) - q(s)|^2
+        + reach_goal_bonus  [rot_dist(s', g) <= success_tolerance]
+        + fall_penalty      [|p(s') - p_spawn| >= fall_distance]
+    """
+
+    dist_scale: float = Field(
+        -10.0, description="Scale of the object's distance (m) from its spawn point "
+        "(IsaacGymEnvs distRewardScale -10).",
+    )
+    rot_scale: float = Field(
+        1.0, description="Scale of 1/(rot_dist + rot_eps) (IsaacGymEnvs rotRewardScale 1)."
+    )
+    rot_eps: float = Field(
+        0.1, gt=0, description="Epsilon in the rotation term (IsaacGymEnvs rotEps 0.1)."
+    )
+    action_penalty_scale: float = Field(
+        -0.0002, description="Scale of the L2 norm of the action (IsaacGymEnvs "
+        "actionPenaltyScale -0.0002).",
+    )
+    action_smoothing_scale: float = Field(
+        -0.01, description="Scale of |joint target - current joint position|^2 (rad^2), the "
+        "paper's action-smoothing term; no value given there, -0.01 after DeXtreme's "
+        "actionDeltaPenaltyScale (AllegroHandDextremeManualDR).",
+    )
+    reach_goal_bonus: float = Field(
+        250.0, description="Bonus when the goal is reached (IsaacGymEnvs reachGoalBonus 250)."
+    )
+    fall_penalty: float = Field(
+        -5.0, description="Added when the object falls. IsaacGymEnvs uses 0.0; the paper "
+        "names 'a small fall penalty' without a value: -5 is 2% of one goal bonus.",
+    )
+    success_tolerance: float = Field(
+        0.1, gt=0, description="Rotation distance (rad) that counts as reaching the goal "
+        "(IsaacGymEnvs successTolerance 0.1).",
+    )
+    fall_distance: float = Field(
+        0.20, gt=0, description="Distance (m) from the spawn point past which the object has "
+        "fallen. IsaacGymEnvs uses 0.24 for the Shadow hand (palm + middle finger ~0.19 m); "
+        "scaled by the RH8D's ~0.16 m: 0.24 * 0.16 / 0.19 = 0.20.",
+    )
+    goal_mode: Literal["any", "vertical"] = Field(
+        "any", description="'any': uniform random goal orientations (paper); 'vertical': "
+        "spawn and goals rotated about the vertical axis only (easier).",
+    )
+    include_angular_velocity: bool = Field(
+        False, description="Add the object's angular velocity (rad/s) to the state "
+        "(not in the paper's state).",
+    )
+    max_episode_steps: int = Field(
+        600, gt=0, description="Episode time limit in control steps (paper: 600 at 60 Hz)."
+    )
+
+
+def state_layout(num_joints: int, action_size: int, angular_velocity: bool) -> StateLayout:
+    """The in-hand state layout.
+
+    ``joint_pos, joint_vel, object_pos, object_quat, object_linvel, [object_angvel],
+    prev_action``: 61 values for 17 joints and 17 actions, 50 for 17 joints and 6 actions.
+    """
+    comps: list[tuple[str, int]] = [
+        ("joint_pos", num_joints),
+        ("joint_vel", num_joints),
+        ("object_pos", 3),
+        ("object_quat", 4),
+        ("object_linvel", 3),
+    ]
+    if angular_velocity:
+        comps.append(("object_angvel", 3))
+    comps.append(("prev_action", action_size))
+    return StateLayout(tuple(comps))
+
+
+class InHandTask(Task):
+    """Batched torch mathematics of the in-hand reorientation task.
+
+    Goals are orientation quaternions ``(x, y, z, w)`` (``goal_size`` 4). The observation
+    is ``state ++ goal ++ quat_diff(object, goal)`` with the difference quaternion in its
+    ``w >= 0`` form: ``obs_size = layout.size + 8`` (69 fully actuated, 58 under-actuated).
+
+    Args:
+        options: reward scales and episode rules.
+        lower: lower limits of the actuated joints (rad), ``[num_joints]``.
+        upper: upper limits of the actuated joints (rad), ``[num_joints]``.
+        action_size: length of an action (actions live in ``[-1, 1]``).
+        spawn_position: the point (world frame, m) the object's distance is measured
+            from: the palm centre at the object's resting height.
+        joint_action: for each actuated joint, the action component whose value in
+            ``[-1, 1]`` maps linearly onto that joint's range as its target; ``None``
+            means one action per joint (requires ``action_size == num_joints``). For a
+            tendon-driven joint the target is the free finger's synergy position.
+
+    Raises:
+        UserError: inconsistent limits, sizes or mapping.
+    """
+
+    goal_size = 4
+
+    def __init__(
+        self,
+        options: InHandTaskOptions,
+        lower: Sequence[float] | torch.Tensor,
+        upper: Sequence[float] | torch.Tensor,
+        action_size: int,
+        spawn_position: Sequence[float] | torch.Tensor,
+        joint_action: Sequence[int] | None = None,
+    ) -> None:
+        self.options = options
+        lo = torch.as_tensor(lower, dtype=torch.float64).flatten().cpu()
+        hi = torch.as_tensor(upper, dtype=torch.float64).flatten().cpu()
+        if lo.shape != hi.shape or lo.numel() == 0:
+            raise UserError("joint limits: lower and upper must be non-empty and the same size")
+        if bool((hi < lo).any()):
+            raise UserError("joint limits: some upper limit is below its lower limit")
+        spawn = torch.as_tensor(spawn_position, dtype=torch.float64).flatten().cpu()
+        if spawn.numel() != 3:
+            raise UserError("spawn_position must have 3 values")
+        num_joints = lo.numel()
+        if joint_action is None:
+            if action_size != num_joints:
+                raise UserError(
+                    f"action_size {action_size} != {num_joints} joints: give joint_action"
+                )
+            joint_action = list(range(num_joints))
+        index = torch.as_tensor(list(joint_action), dtype=torch.long)
+        if index.numel() != num_joints or bool((index < 0).any()) or bool(
+            (index >= action_size).any()
+        ):
+            raise UserError("joint_action: one action index in [0, action_size) per joint")
+        self.num_joints = num_joints
+        self.action_size = int(action_size)
+        self.layout = state_layout(num_joints, self.action_size, options.include_angular_velocity)
+        self.obs_size = self.layout.size + 8
+        s = self.layout.slices()
+        self._jp = s["joint_pos"]
+        self._pos = s["object_pos"]
+        self._quat = s["object_quat"]
+        self._lower = lo
+        self._upper = hi
+        self._spawn = spawn
+        self._index = index
+        self._identity = self.action_size == num_joints and bool(
+            (index == torch.arange(num_joints)).all())
+        self._cache: dict[tuple[torch.device, torch.dtype], tuple[torch.Tensor, ...]] = {}
+
+    # ------------------------------------------------------------------ constants
+
+    def _constants(self, ref: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        key = (ref.device, ref.dtype)
+        found = self._cache.get(key)
+        if found is None:
+            lo = self._lower.to(device=ref.device, dtype=ref.dtype)
+            half_range = ((self._upper - self._lower) * 0.5).to(device=ref.device, dtype=ref.dtype)
+            mid = lo + half_range
+            found = (
+                mid,
+                half_range,
+                self._spawn.to(device=ref.device, dtype=ref.dtype),
+                None if self._identity else self._index.to(device=ref.device),
+            )
+            self._cache[key] = found
+        return found
+
+    # ------------------------------------------------------------------ pieces
+
+    def joint_targets(self, action: torch.Tensor) -> torch.Tensor:
+        """Joint position targets ``[B, num_joints]`` of actions in ``[-1, 1]``."""
+        mid, half_range, _spawn, index = self._constants(action)
+        a = action.clamp(-1.0, 1.0)
+        if index is not None:
+            a = a.index_select(-1, index)
+        return mid + a * half_range
+
+    def action_of_targets(self, targets: torch.Tensor) -> torch.Tensor:
+        """The inverse of :meth:`joint_targets` for one action per joint ``[B, J]``."""
+        mid, half_range, _spawn, _index = self._constants(targets)
+        return ((targets - mid) / half_range.clamp_min(1e-9)).clamp(-1.0, 1.0)
+
+    def goal_distance(self, state: torch.Tensor) -> torch.Tensor:
+        """Distance (m) of the object from the spawn point ``[B]``."""
+        _mid, _hr, spawn, _index = self._constants(state)
+        return torch.linalg.vector_norm(state[..., self._pos] - spawn, dim=-1)
+
+    def rotation_distance(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """Angle (rad) between the object's orientation and the goal ``[B]``."""
+        return quat.rotation_distance(state[..., self._quat], goal)
+
+    # ------------------------------------------------------------------ contract
+
+    def observe(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """``state ++ goal ++ canonical(object_quat * conj(goal))``: ``[B, obs_size]``."""
+        diff = quat.canonical(quat.difference(state[..., self._quat], goal))
+        return torch.cat((state, goal, diff), dim=-1)
+
+    def reward(
+        self,
+        state: torch.Tensor,
+        action: torch.Tensor,
+        next_state: torch.Tensor,
+        goal: torch.Tensor,
+    ) -> torch.Tensor:
+        """Reward of ``state --action--> next_state`` under ``goal``: ``[B]``.
+
+        The position, rotation, bonus and fall terms read ``next_state``; the smoothing
+        term compares the action's joint targets with the joint positions of ``state``
+        (where the joints were when the action was chosen).
+        """
+        return self.transition(state, action, next_state, goal)[0]
+
+    def transition(
+        self,
+        state: torch.Tensor,
+        action: torch.Tensor,
+        next_state: torch.Tensor,
+        goal: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(reward, success(next_state, goal), fallen(next_state))`` in one pass.
+
+        The simulator uses this on every real step; :meth:`reward` is its first part, so
+        the two cannot disagree.
+        """
+        o = self.options
+        dist = self.goal_distance(next_state)
+        rot = self.rotation_distance(next_state, goal)
+        success = rot <= o.success_tolerance
+        fallen = dist >= o.fall_distance
+        gap = self.joint_targets(action) - state[..., self._jp]
+        r = o.dist_scale * dist + o.rot_scale / (rot + o.rot_eps)
+        if o.action_penalty_scale != 0.0:
+            r = r + o.action_penalty_scale * (action * action).sum(dim=-1)
+        if o.action_smoothing_scale != 0.0:
+            r = r + o.action_smoothing_scale * (gap * gap).sum(dim=-1)
+        r = r + success.to(r.dtype) * o.reach_goal_bonus
+        if o.fall_penalty != 0.0:
+            r = r + fallen.to(r.dtype) * o.fall_penalty
+        return r, success, fallen
+
+    def success(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """Whether the object is within ``success_tolerance`` of the goal: bool ``[B]``."""
+        return self.rotation_distance(state, goal) <= self.options.success_tolerance
+
+    def fallen(self, state: torch.Tensor) -> torch.Tensor:
+        """Whether the object is ``fall_distance`` or more from the spawn point: ``[B]``."""
+        return self.goal_distance(state) >= self.options.fall_distance
+
+    # ------------------------------------------------------------------ sampling
+
+    def sample_orientations(
+        self, n: int, generator: torch.Generator | None = None
+    ) -> torch.Tensor:
+        """``n`` orientations for spawns and goals under ``goal_mode``: ``[n, 4]`` float32.
+
+        ``any``: uniform on SO(3); ``vertical``: about the world z axis, uniform angle.
+        """
+        if self.options.goal_mode == "any":
+            return quat.random_uniform(n, generator)
+        angle = (torch.rand(n, generator=generator, dtype=torch.float64) * 2.0 - 1.0) * math.pi
+        axis = torch.zeros(n, 3, dtype=torch.float64)
+        axis[:, 2] = 1.0
+        return quat.from_axis_angle(axis, angle).float()
+
+    def describe(self) -> dict[str, Any]:
+        """The task options and layout (JSON-friendly)."""
+        return {
+            "task": "inhand-reorientation",
+            **self.options.model_dump(mode="json"),
+            "layout": self.layout.describe(),
+            "obs_size": self.obs_size,
+            "action_size": self.action_size,
+            "spawn_position": [float(v) for v in self._spawn],
+        }

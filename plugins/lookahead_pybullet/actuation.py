@@ -1,0 +1,48 @@
+"""How actions drive the hand, and the task built on it (no PyBullet import here).
+
+Fully actuated: one action per actuated joint, mapped linearly onto its limits.
+Under-actuated (the real RH8D's actuators): wrist flexion and thumb abduction by
+position, then one tendon each for the thumb, index and middle fingers and one shared
+by the ring and little fingers.
+"""
+
+from __future__ import annotations
+
+from lookahead_cli.task.inhand import InHandTask
+
+from . import rh8d
+from .objects import resting_half_height
+from .options import PyBulletOptions
+
+#: Position-controlled joints of the under-actuated hand, in action order.
+UNDER_POSITION_JOINTS = ("wrist_flexion", "thumb_abduction")
+#: Tendons of the under-actuated hand, in action order: thumb, index, middle, ring + little.
+TENDONS: tuple[tuple[str, ...], ...] = (
+    ("thumb_proximal", "thumb_middle", "thumb_distal"),
+    ("index_proximal", "index_middle", "index_distal"),
+    ("middle_proximal", "middle_middle", "middle_distal"),
+    ("ring_proximal", "ring_middle", "ring_distal", "little_proximal", "little_middle",
+     "little_distal"),
+)
+
+
+def under_joint_action() -> list[int]:
+    """For each actuated joint (state order), the index of the action that drives it."""
+    out = []
+    for name in rh8d.ACTUATED_JOINTS:
+        if name in UNDER_POSITION_JOINTS:
+            out.append(UNDER_POSITION_JOINTS.index(name))
+        else:
+            out.append(len(UNDER_POSITION_JOINTS)
+                       + next(t for t, joints in enumerate(TENDONS) if name in joints))
+    return out
+
+
+def build_task(options: PyBulletOptions) -> InHandTask:
+    """The in-hand task of these options (no simulator started, PyBullet not imported)."""
+    lower, upper = rh8d.joint_limits()
+    spawn = (0.0, 0.0, resting_half_height(options.object, options.size))
+    if options.actuation == "full":
+        return InHandTask(options.task, lower, upper, len(lower), spawn)
+    return InHandTask(options.task, lower, upper, len(UNDER_POSITION_JOINTS) + len(TENDONS),
+                      spawn, under_joint_action())

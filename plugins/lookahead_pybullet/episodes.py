@@ -1,0 +1,170 @@
+"""A batch of environments in one process, with the task's episode rules.
+
+:class:`EnvBatch` owns a few :class:`~lookahead_pybullet.hand.HandSim` clients and applies
+the in-hand task to them: it computes rewards with the task itself (one batched torch
+call per step), draws a new goal after each success, and resets an environment in the
+same step when its object falls or its time runs out. Each environment has its own
+random streams, seeded from ``(seed, global env index)``, so a trajectory does not
+depend on how environments are spread over workers.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from .actuation import build_task
+from .hand import HandSim
+from .objects import ObjectAsset
+from .options import PyBulletOptions
+
+#: Keys of the arrays :meth:`EnvBatch.step` returns.
+STEP_KEYS = ("state", "goal", "reward", "terminated", "truncated", "final_state", "success",
+             "episode_return", "episode_length", "episode_successes")
+
+
+class EnvBatch:
+    """Environments ``env_ids`` of a vector env, simulated in this process.
+
+    Args:
+        options: simulator options.
+        hand_urdf: the hand's URDF.
+        asset: the cached object.
+        env_ids: global indices of the environments held here (they seed the streams).
+        autoreset: reset an environment in the step that ends its episode (vector-env
+            style); ``False`` leaves it to the caller (single gymnasium env).
+    """
+
+    def __init__(self, options: PyBulletOptions, hand_urdf: Path, asset: ObjectAsset,
+                 env_ids: list[int], autoreset: bool = True) -> None:
+        self.options = options
+        self.task = build_task(options)
+        self.env_ids = list(env_ids)
+        self.autoreset = autoreset
+        self.sims = [HandSim(options, hand_urdf, asset) for _ in self.env_ids]
+        k = len(self.sims)
+        layout = self.task.layout
+        self.prev = layout.slice("prev_action")
+        self.state = np.zeros((k, layout.size), dtype=np.float32)
+        self.goal = np.zeros((k, 4), dtype=np.float32)
+        self.ep_return = np.zeros(k, dtype=np.float64)
+        self.ep_length = np.zeros(k, dtype=np.int64)
+        self.ep_successes = np.zeros(k, dtype=np.int64)
+        sim = self.sims[0]
+        self.lower, self.upper = sim.lower, sim.upper
+        self.pos_local = np.asarray(sim.pos_local)
+        self.asset = asset
+        self.spawn = sim.spawn
+        self.max_steps = options.task.max_episode_steps
+        self._np: list[np.random.Generator] = []
+        self._torch: list[torch.Generator] = []
+        self.seed(0)
+
+    # ------------------------------------------------------------------ seeding
+
+    def seed(self, seed: int) -> None:
+        """Restart every environment's random streams from ``(seed, env index)``."""
+        self._np, self._torch = [], []
+        for env_id in self.env_ids:
+            seq = np.random.SeedSequence(entropy=int(seed) & (2**63 - 1), spawn_key=(env_id,))
+            rng = np.random.default_rng(seq)
+            gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
+            self._np.append(rng)
+            self._torch.append(gen)
+
+    # ------------------------------------------------------------------ episodes
+
+    def _new_goal(self, i: int) -> None:
+        self.goal[i] = self.task.sample_orientations(1, self._torch[i])[0].numpy()
+
+    def reset_one(self, i: int) -> None:
+        """Start a new episode in environment ``i``: joints, object, goal, statistics."""
+        o = self.options
+        rng = self._np[i]
+        orientation = self.task.sample_orientations(1, self._torch[i])[0].double().numpy()
+        q = np.zeros(len(self.lower))
+        u = rng.random(len(self.pos_local))
+        lo, hi = self.lower[self.pos_local], self.upper[self.pos_local]
+        # IsaacGymEnvs: default + noise * (u * (upper - lower) + lower - default), default 0.
+        q[self.pos_local] = o.reset_joint_noise * (u * (hi - lo) + lo)
+        xy = rng.uniform(-1.0, 1.0, 2) * o.reset_position_noise
+        sim = self.sims[i]
+        height = sim.lowest_point(orientation) + o.drop_height
+        pos = np.array([self.spawn[0] + xy[0], self.spawn[1] + xy[1], height])
+        sim.reset(q, pos, orientation)
+        sim.read(self.state[i])
+        prev = -np.ones(self.task.action_size, dtype=np.float32)
+        prev[: len(self.pos_local)] = 2.0 * (q[self.pos_local] - lo) / (hi - lo) - 1.0
+        self.state[i, self.prev] = prev
+        self._new_goal(i)
+        self.ep_return[i] = 0.0
+        self.ep_length[i] = 0
+        self.ep_successes[i] = 0
+
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Reset every environment (reseeding first when ``seed`` is given)."""
+        if seed is not None:
+            self.seed(seed)
+        for i in range(len(self.sims)):
+            self.reset_one(i)
+        return self.state.copy(), self.goal.copy()
+
+    def step(self, action: np.ndarray) -> dict[str, np.ndarray]:
+        """One control step of every environment; see :data:`STEP_KEYS`."""
+        a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+        nxt = np.empty_like(self.state)
+        for i, sim in enumerate(self.sims):
+            sim.apply(a[i])
+            sim.simulate()
+            sim.read(nxt[i])
+        nxt[:, self.prev] = a
+        task = self.task
+        with torch.no_grad():
+            st, at = torch.from_numpy(self.state), torch.from_numpy(a)
+            nt, gt = torch.from_numpy(nxt), torch.from_numpy(self.goal)
+            r, s, f = task.transition(st, at, nt, gt)
+            reward, success, terminated = r.numpy(), s.numpy(), f.numpy()
+        self.ep_return += reward
+        self.ep_length += 1
+        self.ep_successes += success
+        truncated = (self.ep_length >= self.max_steps) & ~terminated
+        done = terminated | truncated
+        nan = np.full(len(self.sims), np.nan, dtype=np.float32)
+        out = {
+            "reward": reward.astype(np.float32),
+            "terminated": terminated.copy(),
+            "truncated": truncated,
+            "final_state": nxt.copy(),
+            "success": success.copy(),
+            "episode_return": np.where(done, self.ep_return, nan).astype(np.float32),
+            "episode_length": np.where(done, self.ep_length, nan).astype(np.float32),
+            "episode_successes": np.where(done, self.ep_successes, nan).astype(np.float32),
+        }
+        self.state = nxt
+        for i in np.flatnonzero(success & ~done):
+            self._new_goal(int(i))
+        if self.autoreset:
+            for i in np.flatnonzero(done):
+                self.reset_one(int(i))
+        out["state"] = self.state.copy()
+        out["goal"] = self.goal.copy()
+        return out
+
+    # ------------------------------------------------------------------ misc
+
+    def render(self, i: int, width: int, height: int) -> np.ndarray:
+        """RGB frame of environment ``i`` with its goal shown beside the hand."""
+        return self.sims[i].render(width, height, self.goal[i].astype(np.float64))
+
+    def info(self) -> dict[str, Any]:
+        """Sizes a caller needs before the first step."""
+        return {"state_size": self.task.layout.size, "action_size": self.task.action_size}
+
+    def close(self) -> None:
+        """Disconnect every client."""
+        for sim in self.sims:
+            sim.close()
+        self.sims = []

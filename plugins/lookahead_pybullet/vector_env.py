@@ -1,0 +1,227 @@
+"""The vectorized environment: ``num_envs`` hands over worker processes.
+
+Environments are split into contiguous blocks, one block per worker; each worker holds
+one PyBullet DIRECT client per environment and answers one message per step for its
+whole block (actions in, every result array out). With one worker the block runs in
+the calling process, with no pipe at all.
+
+Semantics (``lookahead_cli.contracts``): same-step autoreset; ``info`` holds
+``final_state`` (the true next state of every row: the last state of the old episode
+where one ended), ``success`` and, where an episode ended, ``episode_return``,
+``episode_length`` and ``episode_successes`` (NaN elsewhere).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+import weakref
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lookahead_cli.contracts import StepResult, VectorEnv
+
+from .actuation import build_task
+from .episodes import EnvBatch
+from .objects import ObjectAsset
+from .options import PyBulletOptions
+
+_INFO_KEYS = ("final_state", "success", "episode_return", "episode_length",
+              "episode_successes")
+
+
+def _worker(conn: Any, options_json: str, hand_urdf: str, asset: ObjectAsset,
+            env_ids: list[int]) -> None:
+    """Worker loop: build the block, then answer (command, argument) messages."""
+    import torch
+
+    torch.set_num_threads(1)
+    batch = None
+    try:
+        options = PyBulletOptions.model_validate_json(options_json)
+        batch = EnvBatch(options, Path(hand_urdf), asset, env_ids)
+        conn.send(("ok", batch.info()))
+        while True:
+            cmd, arg = conn.recv()
+            if cmd == "step":
+                conn.send(("ok", batch.step(arg)))
+            elif cmd == "reset":
+                conn.send(("ok", batch.reset(arg)))
+            elif cmd == "render":
+                conn.send(("ok", batch.render(*arg)))
+            elif cmd == "close":
+                break
+            else:
+                conn.send(("error", f"unknown command {cmd!r}"))
+    except (EOFError, KeyboardInterrupt):
+        pass
+    except Exception:  # report to the parent rather than die silently
+        try:
+            conn.send(("error", traceback.format_exc()))
+        except (BrokenPipeError, OSError):
+            pass
+    finally:
+        if batch is not None:
+            batch.close()
+        conn.close()
+
+
+class _Remote:
+    """A worker process and its end of the pipe."""
+
+    def __init__(self, ctx: Any, options: PyBulletOptions, hand_urdf: Path,
+                 asset: ObjectAsset, env_ids: list[int]) -> None:
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(
+            target=_worker, args=(child, options.model_dump_json(), str(hand_urdf), asset,
+                                  env_ids),
+            daemon=True, name=f"lookahead-pybullet-{env_ids[0]}",
+        )
+        self.proc.start()
+        child.close()
+
+    def send(self, cmd: str, arg: Any = None) -> None:
+        self.conn.send((cmd, arg))
+
+    def recv(self) -> Any:
+        try:
+            status, value = self.conn.recv()
+        except EOFError:
+            raise RuntimeError(
+                f"PyBullet worker {self.proc.name} died (exit code {self.proc.exitcode})"
+            ) from None
+        if status != "ok":
+            raise RuntimeError(f"PyBullet worker {self.proc.name} failed:\n{value}")
+        return value
+
+
+def _shutdown(remotes: list[_Remote]) -> None:
+    for r in remotes:
+        try:
+            r.send("close")
+        except (BrokenPipeError, OSError):
+            pass
+    for r in remotes:
+        r.proc.join(timeout=5)
+        if r.proc.is_alive():
+            r.proc.terminate()
+            r.proc.join(timeout=5)
+        r.conn.close()
+
+
+class PyBulletVectorEnv(VectorEnv):
+    """``num_envs`` copies of the in-hand task over ``options.num_workers`` processes.
+
+    Args:
+        options: simulator options.
+        num_envs: number of environments.
+        seed: seed of the first :meth:`reset` when it is called without one.
+        hand_urdf: the hand's URDF.
+        asset: the cached object.
+    """
+
+    def __init__(self, options: PyBulletOptions, num_envs: int, seed: int, hand_urdf: Path,
+                 asset: ObjectAsset) -> None:
+        if num_envs < 1:
+            raise ValueError("num_envs must be at least 1")
+        self.options = options
+        self.num_envs = int(num_envs)
+        self.task = build_task(options)
+        self.max_episode_steps = options.task.max_episode_steps
+        self.control_dt = options.timestep * options.substeps
+        self._seed = int(seed)
+        self._seeded = False
+        workers = min(options.num_workers, self.num_envs)
+        blocks = np.array_split(np.arange(self.num_envs), workers)
+        self._blocks = [b.tolist() for b in blocks]
+        self._local: EnvBatch | None = None
+        self._remotes: list[_Remote] = []
+        self._closed = False
+        if workers == 1:
+            self._local = EnvBatch(options, hand_urdf, asset, self._blocks[0])
+        else:
+            ctx = mp.get_context(options.start_method)
+            self._remotes = [_Remote(ctx, options, hand_urdf, asset, b) for b in self._blocks]
+            self._finalizer = weakref.finalize(self, _shutdown, self._remotes)
+            try:
+                for r in self._remotes:
+                    r.recv()
+            except Exception:
+                self.close()
+                raise
+        self.action_size = self.task.action_size
+
+    @property
+    def num_workers(self) -> int:
+        """Worker processes in use (1: the calling process)."""
+        return max(1, len(self._remotes))
+
+    @property
+    def worker_pids(self) -> list[int]:
+        """Process ids of the workers (empty when the copies run in this process)."""
+        return [r.proc.pid for r in self._remotes if r.proc.pid is not None]
+
+    def _gather(self, cmd: str, args: list[Any]) -> list[Any]:
+        for r, a in zip(self._remotes, args):
+            r.send(cmd, a)
+        return [r.recv() for r in self._remotes]
+
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Reset every environment; the first reset without a seed uses ``make_env``'s."""
+        self._check_open()
+        if seed is None and not self._seeded:
+            seed = self._seed
+        self._seeded = True
+        if self._local is not None:
+            return self._local.reset(seed)
+        parts = self._gather("reset", [seed] * len(self._remotes))
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+
+    def step(self, action: np.ndarray) -> StepResult:
+        """One control step of every environment (actions clipped to ``[-1, 1]``)."""
+        self._check_open()
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != (self.num_envs, self.action_size):
+            raise ValueError(
+                f"action shape {action.shape} != ({self.num_envs}, {self.action_size})"
+            )
+        if not self._seeded:
+            self.reset()
+        if self._local is not None:
+            out = self._local.step(action)
+        else:
+            parts = self._gather("step", [action[b[0]:b[-1] + 1] for b in self._blocks])
+            out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        info = {k: out[k] for k in _INFO_KEYS}
+        return StepResult(out["state"], out["goal"], out["reward"], out["terminated"],
+                          out["truncated"], info)
+
+    def render(self, index: int = 0, width: int = 320, height: int = 240) -> np.ndarray:
+        """RGB frame ``[height, width, 3]`` of environment ``index`` (TinyRenderer)."""
+        self._check_open()
+        if not 0 <= index < self.num_envs:
+            raise IndexError(f"environment {index} of {self.num_envs}")
+        for w, block in enumerate(self._blocks):
+            if index in block:
+                local = index - block[0]
+                if self._local is not None:
+                    return self._local.render(local, width, height)
+                self._remotes[w].send("render", (local, width, height))
+                return self._remotes[w].recv()
+        raise IndexError(index)  # pragma: no cover
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("the environment is closed")
+
+    def close(self) -> None:
+        """Stop the workers (or disconnect the local clients)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._local is not None:
+            self._local.close()
+        if self._remotes:
+            self._finalizer()

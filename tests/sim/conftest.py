@@ -1,0 +1,33 @@
+"""Fixtures of the PyBullet simulator tests: a private asset cache and small builders."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+pytest.importorskip("pybullet")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def asset_cache(tmp_path_factory):
+    """Object assets go into a temporary cache for the whole session."""
+    root = tmp_path_factory.mktemp("lookahead-cache")
+    old = os.environ.get("LOOKAHEAD_CACHE")
+    os.environ["LOOKAHEAD_CACHE"] = str(root)
+    yield root
+    if old is None:
+        os.environ.pop("LOOKAHEAD_CACHE", None)
+    else:
+        os.environ["LOOKAHEAD_CACHE"] = old
+
+
+def make_batch(autoreset: bool = True, env_ids=(0,), **options):
+    """An in-process :class:`EnvBatch` with these options."""
+    from lookahead_pybullet import objects, rh8d
+    from lookahead_pybullet.episodes import EnvBatch
+    from lookahead_pybullet.options import PyBulletOptions
+
+    opts = PyBulletOptions(**options)
+    asset = objects.build(opts.object, opts.density, opts.size)
+    return EnvBatch(opts, rh8d.hand_urdf_path(), asset, list(env_ids), autoreset=autoreset)
