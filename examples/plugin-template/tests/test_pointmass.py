@@ -8,11 +8,11 @@ import json
 import numpy as np
 import pytest
 import torch
+from lookahead_pointmass.sim import PointMassOptions, PointMassSimulator
 from typer.testing import CliRunner
 
 from lookahead_cli import registry
 from lookahead_cli.cli import app
-from lookahead_pointmass.sim import PointMassOptions, PointMassSimulator
 
 runner = CliRunner()
 
