@@ -1,0 +1,128 @@
+"""The ``lookahead`` planner plugin: options and factory of :class:`LookaheadPlanner`."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import torch
+from pydantic import BaseModel, Field, ValidationError, ValidationInfo, field_validator
+
+from ..config import Options, format_validation_error
+from ..contracts import DynamicsModel, PlannerPlugin, Policy, Task
+from ..errors import UserError
+from .lookahead import LookaheadPlanner
+
+#: PPO's discount in IsaacGymEnvs' ShadowHand PPO config (``gamma: 0.99``).
+PPO_GAMMA = 0.99
+
+
+class LookaheadOptions(Options):
+    """Options of the Model-Based Lookahead planner (paper settings as defaults)."""
+
+    horizon: int = Field(2, ge=1, description="H: imagined model steps per trajectory "
+                         "(paper: 2; Hong et al. 2019 report 5 and 20 alike).")
+    trajectories: int = Field(1024, ge=1, description="N: imagined trajectories per real "
+                              "state (paper: 1024).")
+    elites: int = Field(2, ge=1, description="E: best trajectories whose first actions are "
+                        "averaged (paper: 2); at most N.")
+    gamma: float | None = Field(
+        None, ge=0.0, le=1.0,
+        description="Discount of imagined rewards and of the bootstrap value. Default: the "
+        "policy's own discount when it has one (attribute `gamma`), else 0.99, PPO's gamma "
+        "in IsaacGymEnvs (the value function was trained with it).",
+    )
+    bootstrap: Literal["after_horizon", "last_step"] = Field(
+        "after_horizon",
+        description="State the value bootstraps on: after_horizon = V(s_{H+1}), the state "
+        "after the H imagined steps (Hong et al. 2019; no reward counted twice); "
+        "last_step = V(s_H), as the paper's equation is printed.",
+    )
+    autocast: Literal["none", "bf16"] = Field(
+        "none", description="bf16: run policy and dynamics networks under bfloat16 "
+        "autocast (AMX/AVX512-BF16 on CPU); rewards and returns stay float32.",
+    )
+
+    @field_validator("elites")
+    @classmethod
+    def _elites_at_most_trajectories(cls, value: int, info: ValidationInfo) -> int:
+        n = info.data.get("trajectories")
+        if n is not None and value > n:
+            raise ValueError(f"elites (E={value}) must be at most trajectories (N={n})")
+        return value
+
+
+def check_compatible(task: Task, policy: Policy, dynamics: DynamicsModel) -> None:
+    """Refuse a policy or model built for another task, in one line.
+
+    Raises:
+        UserError: an observation, action or state size that differs.
+    """
+    p_obs = getattr(policy, "obs_size", task.obs_size)
+    p_act = getattr(policy, "action_size", task.action_size)
+    if p_obs != task.obs_size or p_act != task.action_size:
+        raise UserError(
+            f"the policy takes observations of {p_obs} and gives actions of {p_act}, but "
+            f"the task has observations of {task.obs_size} and actions of "
+            f"{task.action_size}: was it trained for another object or actuation?"
+        )
+    layout = getattr(dynamics, "layout", None)
+    d_act = getattr(dynamics, "action_size", task.action_size)
+    if layout is not None and layout.size != task.layout.size:
+        raise UserError(
+            f"the dynamics model predicts states of {layout.size} ({layout.describe()}), "
+            f"but the task's state has {task.layout.size} ({task.layout.describe()})"
+        )
+    if d_act != task.action_size:
+        raise UserError(
+            f"the dynamics model takes actions of {d_act}, but the task's actions have "
+            f"{task.action_size}"
+        )
+
+
+def resolve_gamma(options: LookaheadOptions, policy: Policy) -> float:
+    """The discount: the option, else the policy's ``gamma`` (or ``options.gamma``, as the
+    ``ppo`` plugin's policy holds it), else :data:`PPO_GAMMA`."""
+    if options.gamma is not None:
+        return float(options.gamma)
+    for holder in (policy, getattr(policy, "options", None)):
+        gamma = getattr(holder, "gamma", None)
+        if isinstance(gamma, int | float) and not isinstance(gamma, bool):
+            return float(gamma)
+    return PPO_GAMMA
+
+
+class LookaheadPlannerPlugin(PlannerPlugin):
+    """Model-Based Lookahead: policy rollouts in the learned model, E-best averaging."""
+
+    Options = LookaheadOptions
+    summary = ("Model-Based Lookahead (PPO-MPC): N policy rollouts of H model steps, "
+               "mean first action of the E best")
+
+    def create(
+        self,
+        options: BaseModel,
+        task: Task,
+        policy: Policy,
+        dynamics: DynamicsModel,
+        device: torch.device,
+        seed: int,
+    ) -> LookaheadPlanner:
+        """A planner for ``task`` guided by ``policy`` in ``dynamics``.
+
+        Raises:
+            UserError: options that fail validation, or incompatible networks.
+        """
+        opts = options
+        if not isinstance(opts, LookaheadOptions):
+            raw = opts.model_dump() if isinstance(opts, BaseModel) else opts
+            try:
+                opts = LookaheadOptions.model_validate(raw)
+            except ValidationError as exc:
+                raise UserError(format_validation_error(exc, "planner.options")) from exc
+        check_compatible(task, policy, dynamics)
+        return LookaheadPlanner(
+            task, policy, dynamics,
+            horizon=opts.horizon, trajectories=opts.trajectories, elites=opts.elites,
+            gamma=resolve_gamma(opts, policy), bootstrap=opts.bootstrap,
+            autocast=opts.autocast, device=device, seed=seed,
+        )
