@@ -9,10 +9,17 @@ Layout of the run directories that later commands read:
 * ``fit-dynamics``: ``config.yaml`` (``dynamics`` choice), ``model/`` (written by
   ``DynamicsModel.save``) and ``dataset.json`` (the dataset's attributes: layout,
   simulator and its options).
+
+Shipped artifacts (:func:`shipped`): ``<root>/<object>-<actuation>/policy`` and
+``.../dynamics`` are such run directories, slimmed by
+:func:`lookahead_cli.artifacts_ship.ship`. The root is ``$LOOKAHEAD_PRETRAINED`` when
+set, else ``examples/pretrained`` of the source tree this package runs from (an editable
+install), else ``examples/pretrained`` under the working directory.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +30,56 @@ from . import registry
 from .config import DynamicsChoice, PolicyChoice, SimulatorChoice, load_choice
 from .errors import UserError
 from .runs import require_run_dir
+
+#: Environment variable that points the shipped artifacts somewhere else.
+PRETRAINED_ENV = "LOOKAHEAD_PRETRAINED"
+
+#: ``examples/pretrained`` of the source tree (``lookahead_cli/..``).
+SOURCE_PRETRAINED = Path(__file__).resolve().parents[1] / "examples" / "pretrained"
+
+#: How to make shipped artifacts, quoted in the error when they are missing.
+MAKE_SHIPPED = "lookahead reproduce --profile cpu --objects {obj} --actuations {act} --ship"
+
+
+def pretrained_root() -> Path:
+    """Where the shipped artifacts live.
+
+    ``$LOOKAHEAD_PRETRAINED`` when set; else ``examples/pretrained`` of the source tree
+    when it exists (an editable install or a checkout); else ``./examples/pretrained``
+    when that exists; else the source-tree path (so that errors name it).
+    """
+    env = os.environ.get(PRETRAINED_ENV)
+    if env:
+        return Path(env).expanduser()
+    if SOURCE_PRETRAINED.is_dir():
+        return SOURCE_PRETRAINED
+    local = Path.cwd() / "examples" / "pretrained"
+    return local if local.is_dir() else SOURCE_PRETRAINED
+
+
+def shipped(obj: str, actuation: str, role: str, root: Path | None = None) -> Path:
+    """The shipped ``policy`` or ``dynamics`` run directory of ``obj`` and ``actuation``.
+
+    Args:
+        obj: object name (``cube``, ``egg``, ``parallelepiped``).
+        actuation: ``full`` or ``under``.
+        role: ``policy`` or ``dynamics``.
+        root: the artifacts' root (default: :func:`pretrained_root`).
+
+    Raises:
+        UserError: not shipped; says which path is missing, how to make it and which
+            flag gives a run instead.
+    """
+    base = Path(root) if root is not None else pretrained_root()
+    path = base / f"{obj}-{actuation}" / role
+    if not (path / "config.yaml").is_file():
+        flag = "--policy-run" if role == "policy" else "--dynamics-run"
+        kind = "train-policy" if role == "policy" else "fit-dynamics"
+        raise UserError(
+            f"no shipped {role} artifacts for {obj} ({actuation}): {path} is missing; "
+            f"make them with `{MAKE_SHIPPED.format(obj=obj, act=actuation)}` (or set "
+            f"{PRETRAINED_ENV}=DIR), or pass {flag} DIR (a {kind} run)")
+    return path
 
 
 @dataclass

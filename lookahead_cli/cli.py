@@ -12,6 +12,7 @@ from .commands import (
     generalize,
     plan_eval,
     plugins_cmd,
+    reproduce,
     train_policy,
 )
 
@@ -34,6 +35,7 @@ app.command("plan-eval")(plan_eval.plan_eval)
 app.command("generalize")(generalize.generalize)
 app.add_typer(benchmark.app, name="benchmark")
 app.command("plugins")(plugins_cmd.plugins)
+app.command("reproduce")(reproduce.reproduce)
 
 
 def _version(value: bool) -> None:

@@ -18,6 +18,7 @@ from pydantic import BaseModel, Field, ValidationError, field_validator
 
 from .. import registry
 from ..artifacts import DynamicsRun, PolicyRun, load_dynamics_run, load_policy_run
+from ..artifacts import shipped as _shipped
 from ..config import (
     CommandConfig,
     PlannerChoice,
@@ -31,9 +32,9 @@ from ..runs import RunDir, sha256_of
 from .grid import parse_names
 from .options import SweepOptions
 
-#: ``examples/pretrained/<object>-<actuation>/{policy,dynamics}``: run directories of
-#: train-policy and fit-dynamics shipped with the source tree.
-PRETRAINED = Path(__file__).resolve().parents[2] / "examples" / "pretrained"
+#: The shipped artifacts' root; ``None``: :func:`lookahead_cli.artifacts.pretrained_root`
+#: (``$LOOKAHEAD_PRETRAINED``, else ``examples/pretrained``). Tests may point it elsewhere.
+PRETRAINED: Optional[Path] = None
 
 
 class SimSettings(SimulatorChoice):
@@ -102,19 +103,13 @@ def resolve_choice(choice: PluginChoice, prefix: str) -> tuple[Any, BaseModel]:
 
 
 def shipped(obj: str, actuation: str, role: str) -> Path:
-    """The shipped ``policy`` or ``dynamics`` run of ``obj`` and ``actuation``.
+    """The shipped ``policy`` or ``dynamics`` run of ``obj`` and ``actuation``
+    (:func:`lookahead_cli.artifacts.shipped` under :data:`PRETRAINED`).
 
     Raises:
-        UserError: not shipped (says which flag gives one instead).
+        UserError: not shipped (says which path and flag).
     """
-    path = PRETRAINED / f"{obj}-{actuation}" / role
-    if not path.is_dir():
-        flag = "--policy-run" if role == "policy" else "--dynamics-run"
-        raise UserError(
-            f"no shipped {role} artifacts for {obj} ({actuation}): {path} is missing; "
-            f"pass {flag} DIR (a {'train-policy' if role == 'policy' else 'fit-dynamics'} "
-            "run)")
-    return path
+    return _shipped(obj, actuation, role, root=PRETRAINED)
 
 
 @dataclass
