@@ -1,13 +1,178 @@
-"""``lookahead benchmark train``."""
+"""``lookahead benchmark train``: training throughput against the bare simulator.
+
+In one run: train the policy plugin end to end on a vectorized environment
+(``samples_per_s``: rollouts, updates, logging, checkpoints) and, after every training
+iteration, step a twin of that environment (same plugin, options and number of copies)
+with uniform random actions for as many samples (``sim_samples_per_s``). Interleaving
+the two keeps them under the same machine load, which on a shared machine swings either
+rate by 2x from one minute to the next. ``sim_fraction`` is the share of the training
+time spent inside ``env.step``. The ratio says how much
+of the simulator's speed training keeps (target: at least 0.75). The final episode
+statistics make the same command a learning benchmark, e.g.
+``lookahead benchmark train --config examples/ppo-pendulum.yaml``.
+"""
 
 from __future__ import annotations
 
-from ..errors import NotYetAvailable
-from .common import DebugOpt, JsonOpt, session_from
+import tempfile
+import time
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import numpy as np
+import torch
+import typer
+from pydantic import Field
+
+from .. import runs, training
+from .common import (
+    ConfigOpt,
+    DebugOpt,
+    DeviceOpt,
+    JsonOpt,
+    PolicyOpt,
+    RunDirOpt,
+    SeedOpt,
+    SetOpt,
+    SimOpt,
+    err_console,
+    session_from,
+)
+from .train_policy import TrainPolicyConfig
 
 
-def train(json_out: JsonOpt = False, debug: DebugOpt = False) -> None:
-    """Not built yet."""
-    session = session_from("benchmark-train", json_out=json_out, debug=debug)
+class BenchTrainConfig(TrainPolicyConfig):
+    """Config of ``benchmark train`` (a train-policy config with benchmark defaults)."""
+
+    steps: int = Field(20_000, gt=0, description="Training steps, summed over copies.")
+    keep_transitions: bool = Field(False, description="Also write the transitions "
+                                   "(measures the dataset writer's cost too).")
+    sim_steps: int = Field(5_000, gt=0, description="Upper bound of the warm-up "
+                           "random-action steps of the twin environment.")
+    target_reward: float | None = Field(None, description="If set, the report says "
+                                        "whether the final episode reward reached it.")
+
+
+def _sim_rate(env: Any, steps: int, seed: int) -> float:
+    """Random-action steps per second of ``env`` over ``steps`` samples (after a reset)."""
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    n, a = env.num_envs, env.task.action_size
+    iters = max(1, steps // n)
+    actions = rng.uniform(-1.0, 1.0, size=(iters, n, a)).astype(np.float32)
+    t = time.perf_counter()
+    for i in range(iters):
+        env.step(actions[i])
+    return iters * n / (time.perf_counter() - t)
+
+
+def train(
+    object: Annotated[Optional[str], typer.Option("--object", help="Object (sets "
+                      "sim.options.object).", show_default=False)] = None,
+    steps: Annotated[Optional[int], typer.Option("--steps", help="Training steps "
+                     "[default: 20000].", show_default=False)] = None,
+    num_envs: Annotated[Optional[int], typer.Option("--num-envs", help="Environment "
+                        "copies [default: 16].", show_default=False)] = None,
+    config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
+    seed: SeedOpt = None, device: DeviceOpt = None, sim: SimOpt = None,
+    policy: PolicyOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Samples/s of end-to-end training and of the same environment with random actions."""
+    session = session_from("benchmark-train", config=config, set_=set_, run_dir=run_dir,
+                           seed=seed, device=device, json_out=json_out, debug=debug,
+                           sim=sim, policy=policy)
     with session.guard():
-        raise NotYetAvailable("benchmark train is not built yet")
+        resolved = session.resolve(BenchTrainConfig, flags={
+            "sim.options.object": object, "steps": steps, "num_envs": num_envs})
+        cfg: BenchTrainConfig = resolved.config
+        device_t = runs.resolve_device(cfg.device)
+        if cfg.torch_threads:
+            torch.set_num_threads(cfg.torch_threads)
+        runs.seed_everything(cfg.seed)
+        with tempfile.TemporaryDirectory(prefix="lookahead-bench-train-") as tmp:
+            run = runs.RunDir(Path(run_dir) if run_dir else Path(tmp) / "run",
+                              "benchmark-train")
+            report = _bench(run, resolved, cfg, device_t)
+        session.finish(None, report)
+
+
+class _Interleaved:
+    """Wraps the trainer's ``log``: after each iteration, a twin environment (same plugin,
+    options and copies) is stepped with random actions for as many samples as the
+    iteration trained, so that both rates see the same machine load.
+
+    Args:
+        twin: the twin environment (reset here).
+        log: the monitor's ``log``.
+        seed: seed of the twin and of its random actions.
+    """
+
+    def __init__(self, twin: Any, log: Any, seed: int) -> None:
+        self.twin = twin
+        self.log = log
+        self.rng = np.random.default_rng(seed)
+        twin.reset(seed=seed)
+        self.last_step = 0
+        self.sim_steps = 0
+        self.sim_seconds = 0.0
+
+    def __call__(self, step: int, metrics: dict[str, Any]) -> None:
+        self.log(step, metrics)
+        n, a = self.twin.num_envs, self.twin.task.action_size
+        iters = max(1, (step - self.last_step) // n)
+        self.last_step = step
+        actions = self.rng.uniform(-1.0, 1.0, size=(iters, n, a)).astype(np.float32)
+        t = time.perf_counter()
+        for i in range(iters):
+            self.twin.step(actions[i])
+        self.sim_seconds += time.perf_counter() - t
+        self.sim_steps += iters * n
+
+
+def _bench(run: runs.RunDir, resolved: Any, cfg: BenchTrainConfig,
+           device: torch.device) -> dict[str, Any]:
+    sim_factory, sim_opts = resolved.factory("sim"), resolved.options("sim")
+    pol_factory, pol_opts = resolved.factory("policy"), resolved.options("policy")
+    tpath = run.file("transitions.h5") if cfg.keep_transitions else None
+    with (runs.StopFlag() as stop,
+          sim_factory.make_env(sim_opts, cfg.num_envs, cfg.seed) as env,
+          sim_factory.make_env(sim_opts, cfg.num_envs, cfg.seed + 1) as twin):
+        warm = _sim_rate(twin, min(cfg.sim_steps, 20 * cfg.num_envs), cfg.seed)
+        err_console.print(f"training {cfg.steps} steps, stepping a twin of the {cfg.num_envs} "
+                          "envs with random actions after each iteration ...", highlight=False)
+        with (training.transition_sink(tpath, env.task.layout, env.task.action_size,
+                                       env.task.goal_size, env.num_envs,
+                                       {"source": "benchmark-train"}) as sink,
+              training.TrainingMonitor(run, cfg.steps, 0, err_console, tensorboard=True,
+                                       print_every_s=cfg.print_every_s,
+                                       plot_every_s=0) as monitor):
+            inter = _Interleaved(twin, monitor.log, cfg.seed + 1)
+            ctx = training.make_context(run, cfg.steps, device, cfg.seed, None, monitor,
+                                        stop, sink)
+            ctx.log = inter
+            t = time.perf_counter()
+            policy = pol_factory.train(env, pol_opts, ctx)
+            total = time.perf_counter() - t
+    wall = total - inter.sim_seconds
+    sim_sps = inter.sim_steps / inter.sim_seconds if inter.sim_seconds > 0 else warm
+    steps_done = int(getattr(policy, "trained_steps", 0) or monitor.step)
+    train_sps = steps_done / wall if wall > 0 else float("nan")
+    last = monitor.last
+    reward = last.get("episode_reward")
+    in_env = last.get("sim_fraction")
+    report: dict[str, Any] = {
+        "sim": cfg.sim.name, "sim_options": cfg.sim.options, "policy": cfg.policy.name,
+        "num_envs": cfg.num_envs, "device": str(device),
+        "torch_threads": torch.get_num_threads(), "steps": steps_done, "wall_s": wall,
+        "samples_per_s": train_sps, "sim_samples_per_s": sim_sps,
+        "ratio": train_sps / sim_sps if sim_sps > 0 else None,
+        "sim_fraction": in_env * total / wall if in_env is not None and wall > 0 else None,
+        "random_steps": inter.sim_steps,
+        "episode_reward": reward, "average_reward": last.get("average_reward"),
+        "consecutive_successes": last.get("consecutive_successes"),
+        "episode_length": last.get("episode_length"), "episodes": last.get("episodes"),
+    }
+    if cfg.target_reward is not None:
+        report["target_reward"] = cfg.target_reward
+        report["reached_target"] = reward is not None and reward >= cfg.target_reward
+    return report

@@ -270,7 +270,9 @@ def _run(cfg: PlanEvalConfig, resolved: Resolved, prun: Any, drun: Any,
     runs.atomic_write_text(run.file("results.csv"), rows_csv(rows))
     from ..plots.evaluation import plot_evaluation
 
-    title = f"{context['object']} ({context['actuation']}): PPO vs PPO-MPC"
+    what = (f"{context['object']} ({context['actuation']})" if context.get("object")
+            else f"simulator '{cfg.sim.name}'")
+    title = f"{what}: PPO vs PPO-MPC"
     plot_evaluation(rows, run.file("plan_eval.png"), title=title)
     popts = resolved.options("planner").model_dump(mode="json")
     settings = {"planner": cfg.planner.name, **popts, "episodes": cfg.episodes,

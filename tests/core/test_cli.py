@@ -13,7 +13,7 @@ runner = CliRunner()
 COMMANDS = [
     ["train-policy"], ["collect"], ["fit-dynamics"], ["plan-eval"], ["generalize"],
     ["benchmark"], ["benchmark", "sim"], ["benchmark", "train"], ["benchmark", "planner"],
-    ["benchmark", "cost"], ["plugins"],
+    ["benchmark", "cost"], ["plugins"], ["reproduce"],
 ]
 
 
@@ -21,7 +21,7 @@ def test_top_level_help_lists_every_subcommand():
     result = runner.invoke(app, ["--help"])
     assert result.exit_code == 0
     for name in ("train-policy", "collect", "fit-dynamics", "plan-eval", "generalize",
-                 "benchmark", "plugins"):
+                 "benchmark", "plugins", "reproduce"):
         assert name in result.output
 
 

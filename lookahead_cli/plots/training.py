@@ -1,0 +1,43 @@
+"""Learning curves of a training run: episode reward and consecutive successes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from . import save_figure
+
+
+def plot_learning_curve(rows: list[dict[str, Any]], path: Path, title: str = "") -> Path | None:
+    """Episode reward and consecutive successes against steps, as a PNG.
+
+    Args:
+        rows: ``metrics.jsonl`` rows (each with ``step``; episode metrics where known).
+        path: the PNG to write (atomically).
+        title: figure title.
+
+    Returns:
+        The path, or ``None`` when no row has an episode reward yet.
+    """
+    import matplotlib.pyplot as plt
+
+    pts = [(r["step"], r["episode_reward"], r.get("consecutive_successes"))
+           for r in rows if "step" in r and "episode_reward" in r]
+    if not pts:
+        return None
+    pts.sort(key=lambda p: p[0])
+    steps = [p[0] for p in pts]
+    fig, (ax_r, ax_s) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    ax_r.plot(steps, [p[1] for p in pts], color="tab:blue", lw=1.5)
+    ax_r.set_ylabel("episode reward\n(mean of recent episodes)")
+    ax_r.grid(alpha=0.3)
+    succ = [(s, p[2]) for s, p in zip(steps, pts) if p[2] is not None]
+    if succ:
+        ax_s.plot([s for s, _ in succ], [v for _, v in succ], color="tab:green", lw=1.5)
+    ax_s.set_ylabel("consecutive successes")
+    ax_s.set_xlabel("environment steps")
+    ax_s.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, Path(path))

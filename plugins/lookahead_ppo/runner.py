@@ -1,0 +1,278 @@
+"""The training loop: rollouts, updates, logging, checkpoints and resume.
+
+The runner owns time and I/O; :mod:`.algorithm` owns the maths and :mod:`.storage`
+the memory layout. Checkpoints live in ``<run>/checkpoints/``: ``step_<N>`` every
+``save_every`` iterations (the newest ``keep_checkpoints`` kept), ``last`` every
+``save_last_every`` iterations and whenever training stops, ``best`` when the mean
+episode return of the last ``games_to_track`` episodes improves.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lookahead_cli.contracts import TrainContext, VectorEnv
+from lookahead_cli.errors import UserError
+
+from . import checkpoint as ckpt
+from .algorithm import PPO, NonFiniteLoss
+from .config import PPOOptions
+from .modules import ActorCritic
+from .storage import RolloutStorage
+
+#: Multiplier that gives each resumed session its own environment seed.
+_RESEED = 100_003
+
+
+class EpisodeStats:
+    """Statistics of the most recent finished episodes.
+
+    Args:
+        size: how many episodes to keep.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.returns: deque[float] = deque(maxlen=size)
+        self.lengths: deque[float] = deque(maxlen=size)
+        self.successes: deque[float] = deque(maxlen=size)
+        self.total = 0
+
+    def add(self, info: dict[str, np.ndarray], done: np.ndarray) -> None:
+        """Fold in the episodes that ended this step (``info`` rows valid where done)."""
+        if not done.any():
+            return
+        n = done.shape[0]
+        nan = np.full(n, np.nan, dtype=np.float32)
+        rets = np.asarray(info.get("episode_return", nan))
+        lens = np.asarray(info.get("episode_length", nan))
+        succ = np.asarray(info.get("episode_successes", np.zeros(n, dtype=np.float32)))
+        for i in np.flatnonzero(done):
+            if not math.isfinite(float(rets[i])):
+                continue
+            self.returns.append(float(rets[i]))
+            self.lengths.append(float(lens[i]))
+            self.successes.append(float(succ[i]) if math.isfinite(float(succ[i])) else 0.0)
+            self.total += 1
+
+    def summary(self) -> dict[str, float]:
+        """Means over the kept episodes (empty before the first one ends)."""
+        if not self.returns:
+            return {}
+        rets, lens = np.array(self.returns), np.array(self.lengths)
+        return {
+            "episode_reward": float(rets.mean()),
+            "average_reward": float((rets / np.maximum(lens, 1.0)).mean()),
+            "episode_length": float(lens.mean()),
+            "consecutive_successes": float(np.mean(self.successes)),
+            "episodes": float(self.total),
+        }
+
+    def to_json(self) -> dict[str, Any]:
+        return {"returns": list(self.returns), "lengths": list(self.lengths),
+                "successes": list(self.successes), "total": self.total}
+
+    def load_json(self, data: dict[str, Any]) -> None:
+        self.returns.extend(data.get("returns", []))
+        self.lengths.extend(data.get("lengths", []))
+        self.successes.extend(data.get("successes", []))
+        self.total = int(data.get("total", 0))
+
+
+class OnPolicyRunner:
+    """Trains a :class:`ActorCritic` with :class:`PPO` on a vectorized environment.
+
+    Args:
+        env: the environment (the caller closes it).
+        options: the plugin options.
+        ctx: the core's training context.
+    """
+
+    def __init__(self, env: VectorEnv, options: PPOOptions, ctx: TrainContext) -> None:
+        self.env = env
+        self.opt = options
+        self.ctx = ctx
+        self.device = torch.device(ctx.device)
+        self.task = env.task
+        self.model = ActorCritic(self.task.obs_size, self.task.action_size, options)
+        self.model.to(self.device)
+        self.generator = torch.Generator().manual_seed(int(ctx.seed))
+        self.ppo = PPO(self.model, options, self.generator)
+        self.storage = RolloutStorage(options.horizon_length, env.num_envs,
+                                      self.task.obs_size, self.task.action_size, self.device)
+        self.episodes = EpisodeStats(options.games_to_track)
+        self.step = 0
+        self.iteration = 0
+        self.best_score = -math.inf
+        self.ckpt_dir = Path(ctx.run_dir) / "checkpoints"
+        self.last_saved: tuple[Path, int] | None = None
+        self.sim_seconds = 0.0
+
+    # -- helpers ------------------------------------------------------------------------
+
+    def _observe(self, state: np.ndarray, goal: np.ndarray) -> torch.Tensor:
+        s = torch.as_tensor(state, dtype=torch.float32, device=self.device)
+        g = torch.as_tensor(goal, dtype=torch.float32, device=self.device)
+        return self.task.observe(s, g)
+
+    def _trainer_state(self) -> dict[str, Any]:
+        return {"step": self.step, "iteration": self.iteration, "learning_rate": self.ppo.lr,
+                "best_score": self.best_score if math.isfinite(self.best_score) else None,
+                "seed": int(self.ctx.seed), "episodes": self.episodes.to_json(),
+                "num_envs": self.env.num_envs}
+
+    def save_checkpoint(self, name: str) -> Path:
+        """Write checkpoint ``name`` under ``<run>/checkpoints``."""
+        files = ckpt.checkpoint_files(self.model, self.opt, self.ppo.optimizer,
+                                      self.generator, self._trainer_state())
+        path = ckpt.write_directory(self.ckpt_dir / name, files)
+        if name == "last":
+            self.last_saved = (path, self.step)
+        return path
+
+    def _prune(self) -> None:
+        numbered = sorted(self.ckpt_dir.glob("step_*"))
+        for old in numbered[: max(0, len(numbered) - self.opt.keep_checkpoints)]:
+            shutil.rmtree(old, ignore_errors=True)
+
+    def load_checkpoint(self, directory: Path) -> None:
+        """Continue from a checkpoint: weights, normalisers, Adam, schedule, RNG, counters.
+
+        Raises:
+            UserError: not a checkpoint, or one whose network differs from the options.
+        """
+        model, options, _meta = ckpt.read_policy(directory, self.device)
+        if options.model_dump() != self.opt.model_dump():
+            raise UserError(f"--resume: the ppo options in {directory} differ from this "
+                            "run's policy options; resume with the run's own config")
+        self.model.load_state_dict(model.state_dict())
+        tensors, trainer = ckpt.read_trainer(directory)
+        ckpt.restore_optimizer(self.ppo.optimizer, tensors, trainer["optimizer"])
+        self.ppo.set_lr(float(trainer["learning_rate"]))
+        self.generator.set_state(tensors["rng.generator"])
+        torch.set_rng_state(tensors["rng.torch"])
+        self.step = int(trainer["step"])
+        self.iteration = int(trainer["iteration"])
+        best = trainer.get("best_score")
+        self.best_score = float(best) if best is not None else -math.inf
+        self.episodes.load_json(trainer.get("episodes", {}))
+        self.last_saved = (Path(directory), self.step)
+
+    def _diverged(self, exc: NonFiniteLoss) -> UserError:
+        if self.last_saved is not None:
+            keep = f"the last good checkpoint is {self.last_saved[0]} (step {self.last_saved[1]})"
+        else:
+            keep = "no checkpoint had been saved yet"
+        return UserError(
+            f"training stopped: {exc} in the PPO update at step {self.step} "
+            f"(iteration {self.iteration + 1}); {keep}; try a lower "
+            "policy.options.learning_rate or max_lr, or check the simulator's states"
+        )
+
+    # -- the loop -----------------------------------------------------------------------
+
+    def learn(self) -> str:
+        """Train until ``ctx.total_steps``; returns ``"finished"`` or ``"stopped"``.
+
+        Raises:
+            UserError: a non-finite loss (the last good checkpoint is kept).
+        """
+        ctx, opt, env, model = self.ctx, self.opt, self.env, self.model
+        if ctx.resume_from is not None:
+            self.load_checkpoint(Path(ctx.resume_from))
+        state, goal = env.reset(seed=int(ctx.seed) + _RESEED * self.iteration)
+        obs = self._observe(state, goal)
+        if opt.normalize_input and ctx.resume_from is None:
+            model.obs_norm.update(obs)
+        per_iter = opt.horizon_length * env.num_envs
+        t0, step0 = time.perf_counter(), self.step
+        while self.step < ctx.total_steps:
+            self.storage.clear()
+            seen: list[torch.Tensor] = []
+            for _ in range(opt.horizon_length):
+                if ctx.should_stop():
+                    self.save_checkpoint("last")
+                    return "stopped"
+                seen.append(obs)
+                try:
+                    state, goal, obs = self._env_step(state, goal, obs)
+                except Exception:
+                    if not ctx.should_stop():
+                        raise
+                    # Ctrl-C reached the simulator's workers too: keep what was learned
+                    self.save_checkpoint("last")
+                    return "stopped"
+            last_values = self.ppo.value(model.normalize_obs(obs))
+            self.storage.compute_returns(last_values, opt.gamma, opt.gae_lambda)
+            # the statistics stay fixed within a rollout, so the stored normalised
+            # observations and log-probabilities agree with the network being updated
+            if opt.normalize_input:
+                model.obs_norm.update(torch.cat(seen))
+            try:
+                metrics = self.ppo.update(self.storage)
+            except NonFiniteLoss as exc:
+                raise self._diverged(exc) from exc
+            self.step += per_iter
+            self.iteration += 1
+            elapsed = time.perf_counter() - t0
+            metrics.update(self.episodes.summary())
+            metrics["iteration"] = float(self.iteration)
+            metrics["steps_per_s"] = (self.step - step0) / max(elapsed, 1e-9)
+            metrics["sim_fraction"] = self.sim_seconds / max(elapsed, 1e-9)
+            ctx.log(self.step, metrics)
+            self._periodic_saves(done=self.step >= ctx.total_steps)
+        return "finished"
+
+    def _env_step(
+        self, state: np.ndarray, goal: np.ndarray, obs: torch.Tensor
+    ) -> tuple[np.ndarray, np.ndarray, torch.Tensor]:
+        """Act, step the environment, store the transition; returns the next inputs."""
+        opt, model = self.opt, self.model
+        obs_n = model.normalize_obs(obs)
+        out = self.ppo.act(obs_n)
+        action = out.actions.clamp(-1.0, 1.0).cpu().numpy()
+        t = time.perf_counter()
+        res = self.env.step(action)
+        self.sim_seconds += time.perf_counter() - t
+        term = np.asarray(res.terminated, dtype=bool)
+        trunc = np.asarray(res.truncated, dtype=bool)
+        done = term | trunc
+        final_values = torch.zeros(self.env.num_envs, device=self.device)
+        boot = trunc & ~term
+        if opt.bootstrap_truncation and boot.any():
+            final_obs = self._observe(res.info["final_state"][boot], goal[boot])
+            idx = torch.as_tensor(np.flatnonzero(boot), device=self.device)
+            final_values[idx] = self.ppo.value(model.normalize_obs(final_obs))
+        reward = torch.as_tensor(res.reward, dtype=torch.float32, device=self.device)
+        self.storage.add(
+            obs_n, out.actions, out.log_probs, out.mu, out.log_std, out.values,
+            reward * opt.reward_scale, torch.as_tensor(term, device=self.device),
+            torch.as_tensor(trunc, device=self.device), final_values,
+        )
+        if self.ctx.transition_sink is not None:
+            next_state = res.state
+            if done.any():
+                next_state = np.where(done[:, None], res.info["final_state"], res.state)
+            self.ctx.transition_sink(state, action, next_state, goal, res.reward, term, trunc)
+        self.episodes.add(res.info, done)
+        return res.state, res.goal, self._observe(res.state, res.goal)
+
+    def _periodic_saves(self, done: bool) -> None:
+        opt, it = self.opt, self.iteration
+        if it % opt.save_every == 0 or done:
+            self.save_checkpoint(f"step_{self.step:012d}")
+            self._prune()
+        if it % opt.save_last_every == 0 or it % opt.save_every == 0 or done:
+            score = self.episodes.summary().get("episode_reward")
+            better = score is not None and it >= opt.save_best_after and score > self.best_score
+            if better:
+                self.best_score = score
+                self.save_checkpoint("best")
+            self.save_checkpoint("last")
