@@ -26,7 +26,7 @@ from typing import Any
 
 import yaml
 
-from . import registry
+from . import checks, registry
 from .config import DynamicsChoice, PolicyChoice, SimulatorChoice, load_choice
 from .errors import UserError
 from .runs import require_run_dir
@@ -141,6 +141,7 @@ def load_policy_run(path: Path | None, device: Any, role: str = "--policy-run") 
         raise
     except Exception as exc:  # noqa: BLE001
         raise UserError(f"{role}: cannot load the policy in {weights}: {exc}") from exc
+    policy = checks.checked_policy(policy, checks.label_of(factory))
     return PolicyRun(path, policy, SimulatorChoice.model_validate(cfg["sim"]), choice, weights)
 
 
@@ -165,6 +166,7 @@ def load_dynamics_run(path: Path | None, device: Any, role: str = "--dynamics-ru
         raise
     except Exception as exc:  # noqa: BLE001
         raise UserError(f"{role}: cannot load the model in {weights}: {exc}") from exc
+    model = checks.checked_dynamics(model, checks.label_of(factory))
     attrs_path = path / "dataset.json"
     attrs = json.loads(attrs_path.read_text()) if attrs_path.exists() else {}
     return DynamicsRun(path, model, choice, weights, attrs)

@@ -68,6 +68,17 @@ def checked_env(env: VectorEnv, label: str) -> VectorEnv:
     return env if isinstance(env, CheckedEnv) else CheckedEnv(env, label)
 
 
+def label_of(factory: Any) -> str:
+    """How errors name a plugin: its entry point and distribution when the registry
+    loaded it, else its class."""
+    return getattr(factory, "plugin_label", None) or f"plugin {type(factory).__name__}"
+
+
+def make_env(factory: Any, options: Any, num_envs: int, seed: int) -> VectorEnv:
+    """``factory.make_env`` with its results shape-checked (the core's way to start one)."""
+    return checked_env(factory.make_env(options, num_envs, seed), label_of(factory))
+
+
 class CheckedPolicy(Policy):
     """A :class:`Policy` whose outputs are shape-checked."""
 

@@ -154,6 +154,7 @@ def load(kind: str, name: str) -> PluginFactory:
             f"(got {type(factory).__name__})"
         )
     check_api_version(entry, getattr(factory, "api_version", "?"))
+    factory.plugin_label = entry.label  # names the plugin in boundary errors
     return factory
 
 

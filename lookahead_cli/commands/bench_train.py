@@ -24,7 +24,7 @@ import torch
 import typer
 from pydantic import Field
 
-from .. import runs, training
+from .. import checks, runs, training
 from .common import (
     ConfigOpt,
     DebugOpt,
@@ -135,8 +135,8 @@ def _bench(run: runs.RunDir, resolved: Any, cfg: BenchTrainConfig,
     pol_factory, pol_opts = resolved.factory("policy"), resolved.options("policy")
     tpath = run.file("transitions.h5") if cfg.keep_transitions else None
     with (runs.StopFlag() as stop,
-          sim_factory.make_env(sim_opts, cfg.num_envs, cfg.seed) as env,
-          sim_factory.make_env(sim_opts, cfg.num_envs, cfg.seed + 1) as twin):
+          checks.make_env(sim_factory, sim_opts, cfg.num_envs, cfg.seed) as env,
+          checks.make_env(sim_factory, sim_opts, cfg.num_envs, cfg.seed + 1) as twin):
         warm = _sim_rate(twin, min(cfg.sim_steps, 20 * cfg.num_envs), cfg.seed)
         err_console.print(f"training {cfg.steps} steps, stepping a twin of the {cfg.num_envs} "
                           "envs with random actions after each iteration ...", highlight=False)

@@ -20,7 +20,7 @@ from pydantic import Field
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from .. import registry, runs
+from .. import checks, registry, runs
 from ..artifacts import load_dynamics_run, load_policy_run, shipped
 from ..config import (
     CommandConfig,
@@ -236,7 +236,7 @@ def _run(cfg: PlanEvalConfig, resolved: Resolved, prun: Any, drun: Any,
                    PlannerController(planner, name="ppo-mpc")]
     results: dict[str, list] = {}
     timing: dict[str, tuple[float | None, float | None]] = {}
-    env = sim_factory.make_env(sim_opts, cfg.num_envs, cfg.seed)
+    env = checks.make_env(sim_factory, sim_opts, cfg.num_envs, cfg.seed)
     with _Progress(err_console, cfg.episodes) as progress:
         with env:
             for ctrl in controllers:
@@ -244,7 +244,7 @@ def _run(cfg: PlanEvalConfig, resolved: Resolved, prun: Any, drun: Any,
                                               on_episode=progress.episode_callback(ctrl.name))
         max_steps = int(env.max_episode_steps)
         if cfg.timing_steps > 0 or cfg.video:
-            one = sim_factory.make_env(sim_opts, 1, cfg.seed)
+            one = checks.make_env(sim_factory, sim_opts, 1, cfg.seed)
             with one:
                 for ctrl in controllers:
                     timing[ctrl.name] = (None, None)

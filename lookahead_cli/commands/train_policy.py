@@ -18,8 +18,8 @@ import torch
 import typer
 from pydantic import Field
 
+from .. import checks, runs, training
 from .. import config as cfgmod
-from .. import runs, training
 from ..config import CommandConfig, PolicyChoice, SimulatorChoice
 from ..errors import UserError
 from .common import (
@@ -203,7 +203,7 @@ def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
     # the stop flag is set before the simulator starts, so that worker processes forked
     # from here inherit its handler and a Ctrl-C does not kill them mid-step
     with (runs.StopFlag() as stop,
-          sim_factory.make_env(sim_opts, cfg.num_envs, cfg.seed) as env,
+          checks.make_env(sim_factory, sim_opts, cfg.num_envs, cfg.seed) as env,
           training.transition_sink(tpath, env.task.layout, env.task.action_size,
                                    env.task.goal_size, env.num_envs, attrs,
                                    cfg.max_transitions) as sink,

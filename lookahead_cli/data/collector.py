@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import checks
 from ..errors import UserError
 from .writer import TransitionWriter
 
@@ -138,7 +139,7 @@ def run_shard(job: ShardJob, factory: Any = None, policy: Any = None,
         from ..artifacts import load_policy_run
 
         policy = load_policy_run(Path(job.policy_run), torch.device(job.device)).policy
-    env = factory.make_env(options, job.num_envs, job.seed)
+    env = checks.make_env(factory, options, job.num_envs, job.seed)
     started = time.perf_counter()
     stats: dict[str, list[float]] = {"episode_return": [], "episode_length": [],
                                      "episode_successes": []}

@@ -15,6 +15,7 @@ from typing import Any
 
 import torch
 
+from .. import checks
 from ..artifacts import load_dynamics_run, load_policy_run
 from ..config import PlannerChoice, SimulatorChoice
 from ..errors import UserError
@@ -92,14 +93,14 @@ def evaluate_methods(config: dict[str, Any]) -> dict[str, Any]:
     sim_factory, sim_opts, controllers = _controllers(config, list(config["methods"]), device)
     context = _context(sim_factory, sim_opts)
     results: dict[str, list] = {}
-    with sim_factory.make_env(sim_opts, int(config["num_envs"]), seed) as env:
+    with checks.make_env(sim_factory, sim_opts, int(config["num_envs"]), seed) as env:
         max_steps = int(env.max_episode_steps)
         for ctrl in controllers:
             results[ctrl.name] = evaluate(env, ctrl, int(config["episodes"]), seed, device)
     timing: dict[str, tuple[float | None, float | None]] = {}
     steps = int(config.get("timing_steps", 0))
     if steps > 0:
-        with sim_factory.make_env(sim_opts, 1, seed) as one:
+        with checks.make_env(sim_factory, sim_opts, 1, seed) as one:
             for ctrl in controllers:
                 timing[ctrl.name] = seconds_per_step(one, ctrl, steps, seed, device)
     rows = []

@@ -76,3 +76,71 @@ def test_dynamics_prediction_shape():
     model = checked_dynamics(Shrinks(), "dynamics plugin 'shrink'")
     with pytest.raises(UserError, match="dynamics plugin 'shrink' returned predict"):
         model.predict(torch.zeros(8, 5), torch.zeros(8, 2))
+
+
+BAD_SIM = '''
+import numpy as np
+import torch
+from lookahead_cli.config import Options
+from lookahead_cli.contracts import SimulatorPlugin, StateLayout, StepResult, Task, VectorEnv
+
+
+class T(Task):
+    layout = StateLayout((("x", 3),))
+    action_size = 1
+    goal_size = 0
+    obs_size = 3
+
+    def observe(self, state, goal):
+        return state
+
+    def reward(self, state, action, next_state, goal):
+        return next_state[:, 0]
+
+    def success(self, state, goal):
+        return state[:, 0] > 9
+
+    def fallen(self, state):
+        return state[:, 0] < -9
+
+
+class Env(VectorEnv):
+    max_episode_steps = 10
+    control_dt = 0.1
+
+    def __init__(self, n):
+        self.num_envs, self.task = n, T()
+
+    def reset(self, seed=None):
+        return np.zeros((self.num_envs, 4), np.float32), np.zeros((self.num_envs, 0), np.float32)
+
+    def step(self, action):
+        raise RuntimeError("never reached")
+
+
+class BadShapeSim(SimulatorPlugin):
+    Options = Options
+    summary = "returns states one value too long"
+
+    def make_task(self, options):
+        return T()
+
+    def make_env(self, options, num_envs, seed):
+        return Env(num_envs)
+'''
+
+
+def test_wrong_shapes_from_a_plugin_give_one_line_naming_it(install_dist):
+    from typer.testing import CliRunner
+
+    from lookahead_cli.cli import app
+
+    eps = {"lookahead.simulators": {"badshape": "badshape_mod:BadShapeSim"}}
+    install_dist("bad-shape", "0.1", eps, {"badshape_mod": BAD_SIM})
+    result = CliRunner().invoke(app, ["train-policy", "--sim", "badshape", "--steps", "64",
+                                      "--num-envs", "2", "--set", "keep_transitions=false"])
+    assert result.exit_code == 2, result.output
+    lines = [ln for ln in result.stderr.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "Traceback" not in result.output
+    assert ("simulator plugin 'badshape' (bad-shape 0.1) returned reset() state of shape [2, 4], "
+            "expected [2, 3]") in lines[0]
