@@ -30,6 +30,7 @@ from .common import (
     DebugOpt,
     DeviceOpt,
     JsonOpt,
+    ObjectOpt,
     PolicyOpt,
     RunDirOpt,
     SeedOpt,
@@ -67,8 +68,7 @@ def _sim_rate(env: Any, steps: int, seed: int) -> float:
 
 
 def train(
-    object: Annotated[Optional[str], typer.Option("--object", help="Object (sets "
-                      "sim.options.object).", show_default=False)] = None,
+    object: ObjectOpt = None,
     steps: Annotated[Optional[int], typer.Option("--steps", help="Training steps "
                      "[default: 20000].", show_default=False)] = None,
     num_envs: Annotated[Optional[int], typer.Option("--num-envs", help="Environment "

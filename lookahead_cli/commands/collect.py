@@ -33,10 +33,12 @@ from ..data.merge import merge_datasets
 from ..data.reader import TransitionDataset
 from ..errors import UserError
 from .common import (
+    ActuationOpt,
     ConfigOpt,
     DebugOpt,
     DeviceOpt,
     JsonOpt,
+    ObjectOpt,
     RunDirOpt,
     SeedOpt,
     SetOpt,
@@ -76,10 +78,8 @@ def collect(
         "--policy-run", help="train-policy run whose policy explores (its simulator and "
         "options are the default); without it, uniform random actions in [-1, 1].",
         show_default=False)] = None,
-    object: Annotated[Optional[str], typer.Option("--object", help="Object: cube, egg or "
-                      "parallelepiped (sets sim.options.object).", show_default=False)] = None,
-    actuation: Annotated[Optional[str], typer.Option("--actuation", help="full or under "
-                         "(sets sim.options.actuation).", show_default=False)] = None,
+    object: ObjectOpt = None,
+    actuation: ActuationOpt = None,
     density: Annotated[Optional[float], typer.Option("--density", help="Object density "
                        "multiplier (sets sim.options.density).", show_default=False)] = None,
     size: Annotated[Optional[float], typer.Option("--size", help="Object size multiplier "

@@ -91,6 +91,16 @@ PlannerOpt = Annotated[
     Optional[str],
     typer.Option("--planner", help="Planner plugin (default: lookahead).", show_default=False),
 ]
+ObjectOpt = Annotated[
+    Optional[str],
+    typer.Option("--object", help="Object: cube, egg or parallelepiped (sets "
+                 "sim.options.object).", show_default=False),
+]
+ActuationOpt = Annotated[
+    Optional[str],
+    typer.Option("--actuation", help="full or under (sets sim.options.actuation).",
+                 show_default=False),
+]
 PolicyRunOpt = Annotated[
     Optional[Path],
     typer.Option("--policy-run", help="Run directory of a train-policy run.", show_default=False),

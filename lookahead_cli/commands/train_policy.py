@@ -23,10 +23,12 @@ from .. import config as cfgmod
 from ..config import CommandConfig, PolicyChoice, SimulatorChoice
 from ..errors import UserError
 from .common import (
+    ActuationOpt,
     ConfigOpt,
     DebugOpt,
     DeviceOpt,
     JsonOpt,
+    ObjectOpt,
     PolicyOpt,
     RunDirOpt,
     SeedOpt,
@@ -100,10 +102,8 @@ def _markdown(report: dict[str, Any]) -> str:
 
 
 def train_policy(
-    object: Annotated[Optional[str], typer.Option("--object", help="Object: cube, egg or "
-                      "parallelepiped (sets sim.options.object).", show_default=False)] = None,
-    actuation: Annotated[Optional[str], typer.Option("--actuation", help="full or under "
-                         "(sets sim.options.actuation).", show_default=False)] = None,
+    object: ObjectOpt = None,
+    actuation: ActuationOpt = None,
     steps: Annotated[Optional[int], typer.Option("--steps", help="Environment steps to "
                      "train for [default: 2000000].", show_default=False)] = None,
     num_envs: Annotated[Optional[int], typer.Option("--num-envs", help="Environment copies "
