@@ -11,7 +11,9 @@ slim copy of its run directory that :func:`lookahead_cli.artifacts.load_policy_r
 * dynamics: ``config.yaml``, ``manifest.json``, ``report.json``, ``report.md``,
   ``trajectory.png``, ``metrics.jsonl``, ``dataset.json`` and ``model/``.
 
-Checkpoints, TensorBoard events and transitions are left out. Each ``manifest.json`` is
+Checkpoints, TensorBoard events and transitions are left out, and the PNG plots are
+re-encoded with a 64-colour palette (about a quarter of the size; the run keeps the
+full-colour originals). Each ``manifest.json`` is
 the run's own (config, seed, commit, command line, input hashes) plus a ``shipped``
 section: where it came from, when, the exporting commit, the command that made the run,
 its headline metrics and the sha256 of every shipped file.
@@ -54,6 +56,28 @@ def _json(path: Path) -> dict[str, Any]:
     except (OSError, json.JSONDecodeError):
         return {}
     return data if isinstance(data, dict) else {}
+
+
+#: Colours of the palette the shipped PNG plots are re-encoded with.
+PNG_COLOURS = 64
+
+
+def slim_png(data: bytes) -> bytes:
+    """A PNG re-encoded with a :data:`PNG_COLOURS`-colour palette, or ``data`` unchanged
+    when that is not smaller (or the bytes are not an image Pillow can read)."""
+    import io
+
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            pal = im.convert("RGB").quantize(colors=PNG_COLOURS,
+                                             method=Image.Quantize.MEDIANCUT)
+    except (UnidentifiedImageError, OSError):
+        return data
+    out = io.BytesIO()
+    pal.save(out, format="PNG", optimize=True)
+    return out.getvalue() if out.tell() < len(data) else data
 
 
 def _copy_tree(src: Path, dst: Path) -> None:
@@ -100,7 +124,8 @@ def _export(src: Path, dst: Path, files: tuple[str, ...], weights: str,
                         "ship a finished run")
     for name in files:
         if (src / name).is_file():
-            atomic_write_bytes(dst / name, (src / name).read_bytes())
+            data = (src / name).read_bytes()
+            atomic_write_bytes(dst / name, slim_png(data) if name.endswith(".png") else data)
     if thin and (src / "metrics.jsonl").is_file():
         atomic_write_bytes(dst / "metrics.jsonl", thin_metrics(src / "metrics.jsonl").encode())
     _copy_tree(src / weights, dst / weights)
@@ -117,7 +142,8 @@ def _export(src: Path, dst: Path, files: tuple[str, ...], weights: str,
         "invoked_as": shlex.join(["lookahead", *argv[1:]]) if argv else None,
         "seed": manifest.get("seed"), "metrics": metrics, "weights": weights,
         "weights_sha256": sha256_of(dst / weights), "files": digests,
-        "left_out": "checkpoints, tensorboard, transitions" + (
+        "left_out": "checkpoints, tensorboard, transitions; PNG plots re-encoded with a "
+                    f"{PNG_COLOURS}-colour palette" + (
             f"; metrics.jsonl thinned to at most {MAX_METRIC_ROWS} rows" if thin else ""),
     }
     atomic_write_json(dst / "manifest.json", manifest)

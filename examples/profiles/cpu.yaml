@@ -1,8 +1,7 @@
 # `lookahead reproduce --profile cpu`: the study on one object and actuation, sized for a
-# 2-core machine (a few hours: training ~1-1.5 h at 200-400 steps/s, fit-dynamics
-# ~20 min, plan-eval ~10 min, the density sweep ~30 min, the cost grid ~10 min). Each
-# more object or actuation (--objects cube,egg,parallelepiped --actuations full,under)
-# adds about 1.5-2 h. Budgets are far below the paper's (409.6 M samples); see
+# 2-core machine (measured times are in docs/reproduce.md). Each more object or
+# actuation (--objects cube,egg,parallelepiped --actuations full,under) adds its own
+# train, fit and evaluation stages. Budgets are far below the paper's (409.6 M samples); see
 # docs/reproduce.md. Every field is described in `lookahead_cli/reproduce/profile.py`.
 name: cpu
 description: One object and actuation on a 2-core CPU machine in a few hours.
@@ -16,12 +15,18 @@ train:
   num_envs: 32              # paper: 8192
   workers: 2                # simulator processes (sim.options.num_workers)
   max_transitions: 1000000  # all of them (~0.6 kB each, gzip-compressed)
+  torch_threads: 1          # the learner's threads; the two simulator workers need the
+                            # cores (2 learner threads ran about 2x slower on 2 cores)
 dataset:
   source: training          # the training transitions, as the paper
 fit:
-  full: {name: modular}     # paper: modular model for the fully-actuated hand
-  under: {name: mlp}        # paper: the MLP for the under-actuated hand
-  epochs: 60
+  full:                     # paper: modular model for the fully-actuated hand
+    name: modular
+    options: {joint_embedding_size: 4, steps_per_epoch: 400}
+  under:                    # paper: the MLP for the under-actuated hand
+    name: mlp
+    options: {steps_per_epoch: 400}
+  epochs: 25                # 25 x 400 gradient steps, as the shipped models
 evaluate:
   episodes: 20
   num_envs: 4

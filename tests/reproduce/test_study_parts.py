@@ -206,3 +206,34 @@ def test_help_lists_the_options_without_typer_defaults():
         assert opt in result.output, opt
     assert "[default" not in result.output
     assert "reproduce" in CliRunner().invoke(app, ["--help"]).output
+
+
+def test_shipped_pngs_get_a_palette_and_stay_the_same_picture():
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from PIL import Image
+
+    from lookahead_cli.artifacts_ship import PNG_COLOURS, slim_png
+
+    fig, ax = plt.subplots(figsize=(4, 3), dpi=100)
+    x = np.linspace(0, 10, 500)
+    ax.plot(x, np.sin(x))
+    ax.plot(x, np.cos(x))
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    original = buf.getvalue()
+    slim = slim_png(original)
+    assert len(slim) < len(original)
+    with Image.open(io.BytesIO(original)) as a, Image.open(io.BytesIO(slim)) as b:
+        assert a.size == b.size and b.mode == "P"
+        assert len(b.getcolors(maxcolors=256)) <= PNG_COLOURS
+        diff = np.abs(np.asarray(a.convert("RGB"), dtype=int)
+                      - np.asarray(b.convert("RGB"), dtype=int))
+    assert diff.mean() < 3  # the same picture, up to palette rounding
+    assert slim_png(b"not a png") == b"not a png"
