@@ -15,8 +15,8 @@ train:
   num_envs: 32              # paper: 8192
   workers: 2                # simulator processes (sim.options.num_workers)
   max_transitions: 1000000  # all of them (~0.6 kB each, gzip-compressed)
-  torch_threads: 1          # the learner's threads; the two simulator workers need the
-                            # cores (2 learner threads ran about 2x slower on 2 cores)
+  torch_threads: 1          # the learner's threads (train-policy's default too); the two
+                            # simulator workers need the cores
 dataset:
   source: training          # the training transitions, as the paper
 fit:

@@ -85,7 +85,9 @@ def object_stages(cfg: StudyProfile, root: Path, obj: str, act: str) -> dict[str
         config={**_common(cfg), "sim": _sim(cfg, obj, act, num_workers=t.workers),
                 "policy": t.policy.model_dump(mode="json"), "num_envs": t.num_envs,
                 "steps": t.steps, "keep_transitions": keep,
-                "max_transitions": t.max_transitions, "torch_threads": t.torch_threads},
+                "max_transitions": t.max_transitions,
+                # None leaves train-policy's own default (1 learner thread) in place
+                **({"torch_threads": t.torch_threads} if t.torch_threads else {})},
         outputs=["policy", "report.json"] + ([TRANSITIONS] if keep else []))
     out["train-policy"] = train
     if keep:

@@ -56,7 +56,7 @@ class TrainStage(Options):
         None, gt=0, description="Keep at most this many training transitions (the first "
         "ones) for fit-dynamics (None: all; about 0.6 kB each, gzip-compressed).")
     torch_threads: Optional[int] = Field(None, gt=0, description="torch threads of the "
-                                         "learner (None: torch's default).")
+                                         "learner (None: train-policy's default, 1).")
 
 
 class DatasetStage(Options):

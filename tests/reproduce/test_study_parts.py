@@ -237,3 +237,13 @@ def test_shipped_pngs_get_a_palette_and_stay_the_same_picture():
                       - np.asarray(b.convert("RGB"), dtype=int))
     assert diff.mean() < 3  # the same picture, up to palette rounding
     assert slim_png(b"not a png") == b"not a png"
+
+
+def test_learner_threads_default_to_train_policys_own(tmp_path):
+    def train_stage(**train):
+        cfg = profile("tiny", train={**profile("tiny").train.model_dump(), **train})
+        return [s for s in plan_study(cfg, tmp_path) if s.id == "cube-full/train-policy"][0]
+
+    assert train_stage(torch_threads=None).resolved()["torch_threads"] == 1
+    assert train_stage(torch_threads=2).resolved()["torch_threads"] == 2
+    assert profile("cpu").train.torch_threads == 1
