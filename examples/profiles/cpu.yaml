@@ -27,6 +27,7 @@ fit:
     name: mlp
     options: {steps_per_epoch: 400}
   epochs: 25                # 25 x 400 gradient steps, as the shipped models
+  torch_threads: 1          # 2 threads ran several times slower while other stages ran
 evaluate:
   episodes: 20
   num_envs: 4
