@@ -1,0 +1,48 @@
+"""The artifacts shipped in ``examples/pretrained``: complete, intact, loadable, small."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lookahead_cli.artifacts import SOURCE_PRETRAINED
+from lookahead_cli.artifacts_ship import check_shipped
+from lookahead_cli.runs import sha256_of
+
+OBJECTS = ("cube", "egg", "parallelepiped")
+ACTUATIONS = ("full", "under")
+PAIRS = [f"{o}-{a}" for o in OBJECTS for a in ACTUATIONS]
+#: The issue asks for "a few MB in all".
+MAX_TOTAL_BYTES = 8 * 1024 * 1024
+
+
+@pytest.mark.parametrize("name", PAIRS)
+def test_every_object_and_actuation_is_shipped_and_loads(name):
+    path = SOURCE_PRETRAINED / name
+    assert (path / "policy").is_dir() and (path / "dynamics").is_dir(), name
+    check_shipped(path)  # loads both and checks they fit the policy's task
+
+
+@pytest.mark.parametrize("name", PAIRS)
+def test_shipped_files_match_their_manifest(name):
+    for role in ("policy", "dynamics"):
+        run = SOURCE_PRETRAINED / name / role
+        manifest = json.loads((run / "manifest.json").read_text())
+        shipped = manifest["shipped"]
+        assert shipped["command_line"].startswith("lookahead ")
+        obj, act = name.split("-")
+        config = (run / "config.yaml").read_text()
+        if role == "policy":
+            assert f"object: {obj}" in config and f"actuation: {act}" in config
+        files = shipped["files"]
+        on_disk = {str(p.relative_to(run)) for p in run.rglob("*")
+                   if p.is_file() and p.name != "manifest.json"}
+        assert set(files) == on_disk, f"{name}/{role}"
+        for rel, digest in files.items():
+            assert sha256_of(run / rel) == digest, f"{name}/{role}/{rel}"
+
+
+def test_shipped_artifacts_stay_small():
+    total = sum(p.stat().st_size for p in SOURCE_PRETRAINED.rglob("*") if p.is_file())
+    assert total < MAX_TOTAL_BYTES, f"{total / 2**20:.1f} MiB"
