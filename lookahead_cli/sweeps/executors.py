@@ -161,9 +161,23 @@ class LocalExecutor(Executor):
             self._pool = None
 
     def close(self, cancel: bool = False) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
-            self._pool = None
+        """Release the pool; ``cancel`` also stops the cells still running.
+
+        ``ProcessPoolExecutor.shutdown`` never stops a running task, and the workers
+        ignore SIGINT, so on ``cancel`` (a second Ctrl-C, or an error) each worker is
+        terminated: otherwise the interpreter would wait at exit for cells that were
+        abandoned. Their cells keep no record and run again on resume.
+        """
+        if self._pool is None:
+            return
+        pool, self._pool = self._pool, None
+        workers = list((getattr(pool, "_processes", None) or {}).values()) if cancel else []
+        pool.shutdown(wait=False if cancel else True, cancel_futures=cancel)
+        for proc in workers:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in workers:
+            proc.join(timeout=5)
 
     def describe(self) -> dict[str, Any]:
         return {"executor": self.name, "workers": self.slots, "threads_per_worker": self.threads}

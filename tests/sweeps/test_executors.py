@@ -189,3 +189,21 @@ def test_unreachable_ray_cluster_is_one_line(monkeypatch):
     message = str(info.value)
     assert message == ("cannot start or reach the Ray cluster at 10.0.0.9:6379: "
                        "ConnectionError: Could not find any running Ray instance.")
+
+
+def test_cancelled_close_stops_running_cells(tmp_path):
+    ex = LocalExecutor(workers=1)
+    cell = Cell({"x": 3}, {"x": 3, "sleep": 60})
+    handle = ex.submit(cellfns.slow_square, cell, str(tmp_path), 1)
+    pool = ex._pool
+    deadline = time.monotonic() + 30
+    while not any(p.is_alive() for p in pool._processes.values()):
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(1.0)  # the cell is running now
+    workers = list(pool._processes.values())
+    started = time.monotonic()
+    ex.close(cancel=True)
+    assert time.monotonic() - started < 10
+    assert not any(p.is_alive() for p in workers)
+    assert not (handle.done() and not handle.cancelled() and handle.exception() is None)
