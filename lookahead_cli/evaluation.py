@@ -322,7 +322,9 @@ def summarize(
         "method": method,
         **context,
         "episodes": len(stats),
-        "average_reward": {"mean": mean_r, "ci95": [lo_r, hi_r]},
+        # the median too: one early success (a 250-point bonus) moves the mean a lot
+        "average_reward": {"mean": mean_r, "ci95": [lo_r, hi_r],
+                           "median": float(np.median(avg)) if stats else float("nan")},
         "consecutive_successes": mean_s,
         "consecutive_successes_ci95": [lo_s, hi_s],
         "episode_length": mean_len,

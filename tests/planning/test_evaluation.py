@@ -130,6 +130,15 @@ def test_summary_row_and_timesteps_per_success():
     assert csv[1].startswith("ppo-mpc,cube,full,4,2.5,")
 
 
+def test_summary_median_is_not_moved_by_one_outlier():
+    rewards = [0.2, 0.3, 0.25, 0.22, 9.66 * 10]  # one early success: a huge average
+    stats = [EpisodeStats(i, 0, i, total_reward=r * 10, length=10, successes=0, fell=False)
+             for i, r in enumerate(rewards)]
+    cell = summarize(stats, method="ppo-mpc", max_episode_steps=600)["average_reward"]
+    assert cell["median"] == pytest.approx(0.25)
+    assert cell["mean"] == pytest.approx(np.mean(rewards))
+
+
 def test_t_quantile_matches_known_values():
     # Two-sided 95% critical values of Student's t (standard tables).
     for df, value in [(1, 12.706), (2, 4.303), (5, 2.571), (10, 2.228), (30, 2.042),
