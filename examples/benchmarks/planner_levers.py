@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -31,6 +32,7 @@ from torch.profiler import profile
 
 from lookahead_cli.artifacts import load_dynamics_run, load_policy_run
 from lookahead_cli.config import load_choice
+from lookahead_cli.errors import UserError
 from lookahead_cli.planning.bench import time_ms
 from lookahead_cli.planning.lookahead import LookaheadPlanner
 from lookahead_cli.planning.plugin import PPO_GAMMA
@@ -107,4 +109,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except UserError as exc:  # a missing or wrong run directory: one line, exit 2
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)
