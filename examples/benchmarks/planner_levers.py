@@ -31,6 +31,7 @@ import torch
 from torch.profiler import profile
 
 from lookahead_cli.artifacts import load_dynamics_run, load_policy_run
+from lookahead_cli.commands.bench_planner import decision_inputs
 from lookahead_cli.config import load_choice
 from lookahead_cli.errors import UserError
 from lookahead_cli.planning.bench import time_ms
@@ -42,15 +43,6 @@ def planner(task, policy, dynamics, n: int, h: int, autocast: str) -> LookaheadP
     return LookaheadPlanner(task, policy, dynamics, horizon=h, trajectories=n, elites=2,
                             gamma=PPO_GAMMA, bootstrap="after_horizon", autocast=autocast,
                             device=torch.device("cpu"), seed=0)
-
-
-def inputs(task) -> tuple[torch.Tensor, torch.Tensor]:
-    gen = torch.Generator().manual_seed(0)
-    state = torch.randn(1, task.layout.size, generator=gen) * 0.1
-    goal = torch.nn.functional.normalize(torch.randn(1, task.goal_size, generator=gen), dim=1)
-    if task.layout.has("object_quat"):
-        state[:, task.layout.slice("object_quat")] = goal if task.goal_size == 4 else 0.5
-    return state, goal
 
 
 def op_shares(plan, state, goal, calls: int = 20, top: int = 8) -> list[dict]:
@@ -82,7 +74,7 @@ def main() -> None:
     drun = load_dynamics_run(args.dynamics_run, device)
     _entry, factory, options = load_choice(prun.sim, prefix="sim")
     task = factory.make_task(options)
-    state, goal = inputs(task)
+    state, goal = decision_inputs(task, 1, device)  # the same state `benchmark planner` times
     n, h = args.trajectories, args.horizon
 
     report: dict = {"trajectories": n, "horizon": h, "threads": 1, "torch": torch.__version__,

@@ -199,7 +199,9 @@ def _default_dynamics(cfg: BenchPlannerConfig, task: Task, device: torch.device
                 f"stand-in: random-weight ReLU MLP {units} predicting a delta; {exc}")
 
 
-def _inputs(task: Task, envs: int, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+def decision_inputs(task: Task, envs: int, device: torch.device
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+    """One seeded batch of states and goals: what `benchmark planner` plans for."""
     gen = torch.Generator().manual_seed(0)
     state = torch.randn(envs, task.layout.size, generator=gen) * 0.1
     goal = torch.randn(envs, task.goal_size, generator=gen)
@@ -216,7 +218,7 @@ def _measure(cfg: BenchPlannerConfig, task: Task, policy: Any, dynamics: Any, n:
     plan = LookaheadPlanner(task, policy, dynamics, horizon=h, trajectories=n,
                             elites=min(cfg.elites, n), gamma=PPO_GAMMA,
                             bootstrap=cfg.bootstrap, autocast=mode, device=device, seed=0)
-    state, goal = _inputs(task, cfg.envs, device)
+    state, goal = decision_inputs(task, cfg.envs, device)
     details = plan.plan_details(state, goal)
     calls = bench.record_matmuls(lambda: plan.plan(state, goal))
     ms = bench.time_ms(lambda: plan.plan(state, goal), cfg.min_time_s)
