@@ -34,6 +34,7 @@ class CheckedEnv(VectorEnv):
         self.task = env.task
         self.max_episode_steps = env.max_episode_steps
         self.control_dt = env.control_dt
+        self._group_sizes: list[int] = [env.num_envs]
 
     def _check_state_goal(self, state: np.ndarray, goal: np.ndarray, where: str) -> None:
         n, task = self.num_envs, self.task
@@ -51,6 +52,31 @@ class CheckedEnv(VectorEnv):
         self._check_state_goal(res.state, res.goal, "step()")
         for name in ("reward", "terminated", "truncated"):
             check_shape(self.label, f"step() {name}", getattr(res, name), (self.num_envs,))
+        return res
+
+    def row_groups(self, parts: int) -> list[np.ndarray]:
+        groups = [np.asarray(g, dtype=np.int64) for g in self.inner.row_groups(parts)]
+        rows = np.sort(np.concatenate(groups)) if groups else np.empty(0, dtype=np.int64)
+        if not 1 <= len(groups) <= max(1, parts) or not np.array_equal(
+                rows, np.arange(self.num_envs)):
+            raise UserError(f"{self.label} returned row_groups({parts}) that are not at "
+                            f"most {max(1, parts)} disjoint groups of all "
+                            f"{self.num_envs} rows")
+        self._group_sizes = [len(g) for g in groups]
+        return groups
+
+    def step_async(self, group: int, action: np.ndarray) -> None:
+        check_shape("the caller", f"group {group}'s action", action,
+                    (self._group_sizes[group], self.task.action_size))
+        self.inner.step_async(group, action)
+
+    def step_wait(self, group: int) -> StepResult:
+        res = self.inner.step_wait(group)
+        n = self._group_sizes[group]
+        check_shape(self.label, "step_wait() state", res.state, (n, self.task.layout.size))
+        check_shape(self.label, "step_wait() goal", res.goal, (n, self.task.goal_size))
+        for name in ("reward", "terminated", "truncated"):
+            check_shape(self.label, f"step_wait() {name}", getattr(res, name), (n,))
         return res
 
     def render(self, index: int = 0, width: int = 320, height: int = 240) -> np.ndarray:

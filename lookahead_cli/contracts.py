@@ -210,6 +210,40 @@ class VectorEnv(abc.ABC):
     def step(self, action: np.ndarray) -> StepResult:
         """Apply ``action`` (``[n, action_size]`` in ``[-1, 1]``) for one control step."""
 
+    # -- stepping groups of rows apart (optional) -------------------------------------
+    #
+    # A trainer can keep the simulator busy while it computes actions: it steps one
+    # group of rows while it acts for another. An environment that can do that returns
+    # several groups from ``row_groups`` and overrides ``step_async``/``step_wait``; the
+    # defaults below are one group of all rows, stepped synchronously, so every
+    # environment supports the calls and a trainer needs a single code path.
+
+    def row_groups(self, parts: int) -> list[np.ndarray]:
+        """At most ``parts`` disjoint groups of row indices, together every row once,
+        that :meth:`step_async` steps apart; the default is one group of all rows.
+
+        Each call replaces the groups of the one before; no step may be in flight.
+        """
+        self._default_pending: np.ndarray | None = None
+        return [np.arange(self.num_envs)]
+
+    def step_async(self, group: int, action: np.ndarray) -> None:
+        """Start one control step of the rows of ``group`` (``action``:
+        ``[len(rows), action_size]``, in the group's row order). At most one step per
+        group is in flight, and groups are waited in the order they were started."""
+        if group != 0 or getattr(self, "_default_pending", None) is not None:
+            raise RuntimeError("this environment steps one group (0), one step at a time")
+        self._default_pending = np.asarray(action)
+
+    def step_wait(self, group: int) -> StepResult:
+        """Finish the step :meth:`step_async` started for ``group``; the result holds
+        that group's rows only, in its row order (same semantics as :meth:`step`)."""
+        action = getattr(self, "_default_pending", None)
+        if group != 0 or action is None:
+            raise RuntimeError(f"no step in flight for group {group}")
+        self._default_pending = None
+        return self.step(action)
+
     def render(self, index: int = 0, width: int = 320, height: int = 240) -> np.ndarray:
         """An RGB frame ``[height, width, 3]`` uint8 of copy ``index``."""
         raise NotImplementedError(f"{type(self).__name__} cannot render")

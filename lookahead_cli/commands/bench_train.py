@@ -3,7 +3,9 @@
 In one run: train the policy plugin end to end on a vectorized environment
 (``samples_per_s``: rollouts, updates, logging, checkpoints) and, after every training
 iteration, step a twin of that environment (same plugin, options and number of copies)
-with uniform random actions for as many samples (``sim_samples_per_s``). Interleaving
+with uniform random actions for as many samples (``sim_samples_per_s``). The training
+rate leaves out the first iteration, which also builds the trainer (reported as
+``first_iteration_s``); ``wall_s`` is the whole training time. Interleaving
 the two keeps them under the same machine load, which on a shared machine swings either
 rate by 2x from one minute to the next. ``sim_fraction`` is the share of the training
 time spent inside ``env.step``. The ratio says how much
@@ -101,22 +103,38 @@ class _Interleaved:
     options and copies) is stepped with random actions for as many samples as the
     iteration trained, so that both rates see the same machine load.
 
+    The training rate is timed from the first ``log`` call on: the first iteration also
+    holds one-off work (building the networks and optimiser, imports, the first reset),
+    which is reported apart as ``first_iteration_s``.
+
     Args:
         twin: the twin environment (reset here).
         log: the monitor's ``log``.
         seed: seed of the twin and of its random actions.
+        start: ``time.perf_counter()`` when the trainer was called.
     """
 
-    def __init__(self, twin: Any, log: Any, seed: int) -> None:
+    def __init__(self, twin: Any, log: Any, seed: int, start: float) -> None:
         self.twin = twin
         self.log = log
         self.rng = np.random.default_rng(seed)
         twin.reset(seed=seed)
+        self.start = start
+        self.resumed = start  # when training last got the machine back from the twin
+        self.first_iteration_s: float | None = None
         self.last_step = 0
+        self.train_steps = 0
+        self.train_seconds = 0.0
         self.sim_steps = 0
         self.sim_seconds = 0.0
 
     def __call__(self, step: int, metrics: dict[str, Any]) -> None:
+        now = time.perf_counter()
+        if self.first_iteration_s is None:
+            self.first_iteration_s = now - self.start
+        else:
+            self.train_seconds += now - self.resumed
+            self.train_steps += step - self.last_step
         self.log(step, metrics)
         n, a = self.twin.num_envs, self.twin.task.action_size
         iters = max(1, (step - self.last_step) // n)
@@ -127,6 +145,18 @@ class _Interleaved:
             self.twin.step(actions[i])
         self.sim_seconds += time.perf_counter() - t
         self.sim_steps += iters * n
+        self.resumed = time.perf_counter()
+
+    def rate(self, steps_done: int, end: float) -> float:
+        """Training samples/s after the first iteration (over all of it if only one)."""
+        seconds, steps = self.train_seconds, self.train_steps
+        if steps_done > self.last_step:  # steps after the last log (a stopped run)
+            seconds += end - self.resumed
+            steps += steps_done - self.last_step
+        if steps <= 0 or seconds <= 0:  # a single iteration: count it whole
+            whole = end - self.start - self.sim_seconds
+            return steps_done / whole if whole > 0 else float("nan")
+        return steps / seconds
 
 
 def _bench(run: runs.RunDir, resolved: Any, cfg: BenchTrainConfig,
@@ -146,17 +176,18 @@ def _bench(run: runs.RunDir, resolved: Any, cfg: BenchTrainConfig,
               training.TrainingMonitor(run, cfg.steps, 0, err_console, tensorboard=True,
                                        print_every_s=cfg.print_every_s,
                                        plot_every_s=0) as monitor):
-            inter = _Interleaved(twin, monitor.log, cfg.seed + 1)
             ctx = training.make_context(run, cfg.steps, device, cfg.seed, None, monitor,
                                         stop, sink)
-            ctx.log = inter
             t = time.perf_counter()
+            inter = _Interleaved(twin, monitor.log, cfg.seed + 1, t)
+            ctx.log = inter
             policy = pol_factory.train(env, pol_opts, ctx)
-            total = time.perf_counter() - t
+            end = time.perf_counter()
+    total = end - t
     wall = total - inter.sim_seconds
     sim_sps = inter.sim_steps / inter.sim_seconds if inter.sim_seconds > 0 else warm
     steps_done = int(getattr(policy, "trained_steps", 0) or monitor.step)
-    train_sps = steps_done / wall if wall > 0 else float("nan")
+    train_sps = inter.rate(steps_done, end)
     last = monitor.last
     reward = last.get("episode_reward")
     in_env = last.get("sim_fraction")
@@ -164,6 +195,7 @@ def _bench(run: runs.RunDir, resolved: Any, cfg: BenchTrainConfig,
         "sim": cfg.sim.name, "sim_options": cfg.sim.options, "policy": cfg.policy.name,
         "num_envs": cfg.num_envs, "device": str(device),
         "torch_threads": torch.get_num_threads(), "steps": steps_done, "wall_s": wall,
+        "first_iteration_s": inter.first_iteration_s,
         "samples_per_s": train_sps, "sim_samples_per_s": sim_sps,
         "ratio": train_sps / sim_sps if sim_sps > 0 else None,
         "sim_fraction": in_env * total / wall if in_env is not None and wall > 0 else None,

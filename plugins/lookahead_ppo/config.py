@@ -72,6 +72,13 @@ class PPOOptions(Options):
         "batch (num_envs x horizon = 1024) and mini-batches (256) large enough for the "
         "update to cost a small fraction of the simulator's time.",
     )
+    step_groups: int = Field(
+        1, ge=1, le=16, description="Groups of environment copies stepped in turn: the "
+        "policy acts for one group while the simulator steps the others (1: act for all, "
+        "then step all). The simulator may offer fewer (PyBullet: one with a single "
+        "worker). It pays only with CPU cores to spare beside the simulator's workers; "
+        "on 2 cores with 2 workers, 2 groups trained 18% slower (docs/training.md).",
+    )
     gamma: float = Field(0.99, gt=0, le=1, description="Discount. Source: IsaacGymEnvs gamma.")
     gae_lambda: float = Field(
         0.95, ge=0, le=1, description="GAE lambda. Source: IsaacGymEnvs tau 0.95."

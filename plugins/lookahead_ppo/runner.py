@@ -86,6 +86,36 @@ class EpisodeStats:
         self.total = int(data.get("total", 0))
 
 
+class _StepLog:
+    """One whole step of every copy, filled group by group, for the transition sink."""
+
+    def __init__(self, n: int, state_size: int, goal_size: int, action_size: int) -> None:
+        self.state = np.zeros((n, state_size), dtype=np.float32)
+        self.goal = np.zeros((n, goal_size), dtype=np.float32)
+        self.action = np.zeros((n, action_size), dtype=np.float32)
+        self.next_state = np.zeros((n, state_size), dtype=np.float32)
+        self.reward = np.zeros(n, dtype=np.float32)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.truncated = np.zeros(n, dtype=bool)
+
+    def before(self, rows: np.ndarray, state: np.ndarray, goal: np.ndarray,
+               action: np.ndarray) -> None:
+        self.state[rows] = state[rows]
+        self.goal[rows] = goal[rows]
+        self.action[rows] = action
+
+    def after(self, rows: np.ndarray, next_state: np.ndarray, reward: np.ndarray,
+              terminated: np.ndarray, truncated: np.ndarray) -> None:
+        self.next_state[rows] = next_state
+        self.reward[rows] = reward
+        self.terminated[rows] = terminated
+        self.truncated[rows] = truncated
+
+    def write(self, sink: Any) -> None:
+        sink(self.state, self.action, self.next_state, self.goal, self.reward,
+             self.terminated, self.truncated)
+
+
 class OnPolicyRunner:
     """Trains a :class:`ActorCritic` with :class:`PPO` on a vectorized environment.
 
@@ -114,6 +144,7 @@ class OnPolicyRunner:
         self.ckpt_dir = Path(ctx.run_dir) / "checkpoints"
         self.last_saved: tuple[Path, int] | None = None
         self.sim_seconds = 0.0
+        self.groups: list[np.ndarray] = [np.arange(env.num_envs)]
 
     # -- helpers ------------------------------------------------------------------------
 
@@ -191,24 +222,21 @@ class OnPolicyRunner:
         obs = self._observe(state, goal)
         if opt.normalize_input and ctx.resume_from is None:
             model.obs_norm.update(obs)
+        self.groups = [np.asarray(g, dtype=np.int64) for g in env.row_groups(opt.step_groups)]
         per_iter = opt.horizon_length * env.num_envs
         t0, step0 = time.perf_counter(), self.step
         while self.step < ctx.total_steps:
             self.storage.clear()
-            seen: list[torch.Tensor] = []
-            for _ in range(opt.horizon_length):
-                if ctx.should_stop():
-                    self.save_checkpoint("last")
-                    return "stopped"
-                seen.append(obs)
-                try:
-                    state, goal, obs = self._env_step(state, goal, obs)
-                except Exception:
-                    if not ctx.should_stop():
-                        raise
-                    # Ctrl-C reached the simulator's workers too: keep what was learned
-                    self.save_checkpoint("last")
-                    return "stopped"
+            try:
+                collected = self._collect(state, goal, obs)
+            except Exception:
+                if not ctx.should_stop():
+                    raise
+                collected = None  # Ctrl-C reached the simulator's workers too
+            if collected is None:  # keep what was learned
+                self.save_checkpoint("last")
+                return "stopped"
+            state, goal, obs, seen = collected
             last_values = self.ppo.value(model.normalize_obs(obs))
             self.storage.compute_returns(last_values, opt.gamma, opt.gae_lambda)
             # the statistics stay fixed within a rollout, so the stored normalised
@@ -230,39 +258,103 @@ class OnPolicyRunner:
             self._periodic_saves(done=self.step >= ctx.total_steps)
         return "finished"
 
-    def _env_step(
+    def _collect(
         self, state: np.ndarray, goal: np.ndarray, obs: torch.Tensor
-    ) -> tuple[np.ndarray, np.ndarray, torch.Tensor]:
-        """Act, step the environment, store the transition; returns the next inputs."""
-        opt, model = self.opt, self.model
-        obs_n = model.normalize_obs(obs)
+    ) -> tuple[np.ndarray, np.ndarray, torch.Tensor, list[torch.Tensor]] | None:
+        """Fill the storage with one rollout; returns the next ``(state, goal, obs)`` and
+        the observations acted on, or ``None`` when asked to stop.
+
+        The rows are stepped in :attr:`groups`: while the simulator steps one group, the
+        policy acts for the next (with one group this is the plain act-then-step loop).
+        Every copy still sees its own steps in order, with the same policy.
+        """
+        ctx, env = self.ctx, self.env
+        state, goal, obs = state.copy(), goal.copy(), obs.clone()
+        seen: list[torch.Tensor] = []
+        # the sink takes whole steps: two slots, since acting for step t + 1 of one
+        # group comes before the last group's step t is back
+        log = ([_StepLog(env.num_envs, state.shape[1], goal.shape[1],
+                         self.task.action_size) for _ in range(2)]
+               if ctx.transition_sink is not None else None)
+        in_flight: list[int] = []
+        horizon = self.opt.horizon_length
+        try:
+            for g in range(len(self.groups)):
+                self._start(0, g, state, goal, obs, seen, log, in_flight)
+            for t in range(horizon):
+                for g in range(len(self.groups)):
+                    if ctx.should_stop():
+                        return None
+                    self._finish(t, g, state, goal, obs, log, in_flight)
+                    if t + 1 < horizon:
+                        self._start(t + 1, g, state, goal, obs, seen, log, in_flight)
+                if log is not None and ctx.transition_sink is not None:
+                    log[t % 2].write(ctx.transition_sink)
+        finally:
+            self._drain(in_flight)
+        self.storage.mark_full()
+        return state, goal, obs, seen
+
+    def _start(self, t: int, g: int, state: np.ndarray, goal: np.ndarray,
+               obs: torch.Tensor, seen: list[torch.Tensor], log: list[_StepLog] | None,
+               in_flight: list[int]) -> None:
+        """Act for group ``g`` at step ``t`` and send its step to the simulator."""
+        rows = self.groups[g]
+        idx = torch.as_tensor(rows, device=self.device)
+        obs_g = obs[idx]
+        seen.append(obs_g)
+        obs_n = self.model.normalize_obs(obs_g)
         out = self.ppo.act(obs_n)
+        self.storage.add_policy(t, idx, obs_n, out.actions, out.log_probs, out.mu,
+                                out.log_std, out.values)
         action = out.actions.clamp(-1.0, 1.0).cpu().numpy()
-        t = time.perf_counter()
-        res = self.env.step(action)
-        self.sim_seconds += time.perf_counter() - t
+        if log is not None:
+            log[t % 2].before(rows, state, goal, action)
+        self.env.step_async(g, action)
+        in_flight.append(g)
+
+    def _finish(self, t: int, g: int, state: np.ndarray, goal: np.ndarray,
+                obs: torch.Tensor, log: list[_StepLog] | None, in_flight: list[int]
+                ) -> None:
+        """Take group ``g``'s step ``t`` back: store it and advance the group's rows."""
+        opt, model = self.opt, self.model
+        clock = time.perf_counter()
+        res = self.env.step_wait(g)
+        self.sim_seconds += time.perf_counter() - clock
+        in_flight.remove(g)
+        rows = self.groups[g]
+        idx = torch.as_tensor(rows, device=self.device)
         term = np.asarray(res.terminated, dtype=bool)
         trunc = np.asarray(res.truncated, dtype=bool)
         done = term | trunc
-        final_values = torch.zeros(self.env.num_envs, device=self.device)
+        final_values = torch.zeros(len(rows), device=self.device)
         boot = trunc & ~term
         if opt.bootstrap_truncation and boot.any():
-            final_obs = self._observe(res.info["final_state"][boot], goal[boot])
-            idx = torch.as_tensor(np.flatnonzero(boot), device=self.device)
-            final_values[idx] = self.ppo.value(model.normalize_obs(final_obs))
+            final_obs = self._observe(res.info["final_state"][boot], goal[rows][boot])
+            where = torch.as_tensor(np.flatnonzero(boot), device=self.device)
+            final_values[where] = self.ppo.value(model.normalize_obs(final_obs))
         reward = torch.as_tensor(res.reward, dtype=torch.float32, device=self.device)
-        self.storage.add(
-            obs_n, out.actions, out.log_probs, out.mu, out.log_std, out.values,
-            reward * opt.reward_scale, torch.as_tensor(term, device=self.device),
-            torch.as_tensor(trunc, device=self.device), final_values,
-        )
-        if self.ctx.transition_sink is not None:
+        self.storage.add_outcome(t, idx, reward * opt.reward_scale,
+                                 torch.as_tensor(term, device=self.device),
+                                 torch.as_tensor(trunc, device=self.device), final_values)
+        if log is not None:
             next_state = res.state
             if done.any():
                 next_state = np.where(done[:, None], res.info["final_state"], res.state)
-            self.ctx.transition_sink(state, action, next_state, goal, res.reward, term, trunc)
+            log[t % 2].after(rows, next_state, res.reward, term, trunc)
         self.episodes.add(res.info, done)
-        return res.state, res.goal, self._observe(res.state, res.goal)
+        state[rows] = res.state
+        goal[rows] = res.goal
+        obs[idx] = self._observe(res.state, res.goal)
+
+    def _drain(self, in_flight: list[int]) -> None:
+        """Wait for the steps still in flight (after a stop or an error)."""
+        while in_flight:
+            g = in_flight.pop(0)
+            try:
+                self.env.step_wait(g)
+            except Exception:  # the workers may be gone already (Ctrl-C)
+                in_flight.clear()
 
     def _periodic_saves(self, done: bool) -> None:
         opt, it = self.opt, self.iteration

@@ -120,17 +120,37 @@ class RolloutStorage:
         t = self.step
         if t >= self.horizon:
             raise IndexError("rollout storage is full; call clear() first")
-        self.obs_n[t] = obs_n
-        self.actions[t] = actions
-        self.log_probs[t] = log_probs
-        self.mu[t] = mu
-        self.log_std[t] = log_std
-        self.values[t] = values
-        self.rewards[t] = rewards
-        self.terminated[t] = terminated
-        self.truncated[t] = truncated
-        self.final_values[t] = final_values
+        every = slice(None)
+        self.add_policy(t, every, obs_n, actions, log_probs, mu, log_std, values)
+        self.add_outcome(t, every, rewards, terminated, truncated, final_values)
         self.step += 1
+
+    def add_policy(
+        self, t: int, rows: torch.Tensor | slice, obs_n: torch.Tensor,
+        actions: torch.Tensor, log_probs: torch.Tensor, mu: torch.Tensor,
+        log_std: torch.Tensor, values: torch.Tensor,
+    ) -> None:
+        """Store what the policy did at step ``t`` for copies ``rows``."""
+        self.obs_n[t, rows] = obs_n
+        self.actions[t, rows] = actions
+        self.log_probs[t, rows] = log_probs
+        self.mu[t, rows] = mu
+        self.log_std[t, rows] = log_std
+        self.values[t, rows] = values
+
+    def add_outcome(
+        self, t: int, rows: torch.Tensor | slice, rewards: torch.Tensor,
+        terminated: torch.Tensor, truncated: torch.Tensor, final_values: torch.Tensor,
+    ) -> None:
+        """Store what followed step ``t`` for copies ``rows``."""
+        self.rewards[t, rows] = rewards
+        self.terminated[t, rows] = terminated
+        self.truncated[t, rows] = truncated
+        self.final_values[t, rows] = final_values
+
+    def mark_full(self) -> None:
+        """Declare every step stored (after :meth:`add_policy`/:meth:`add_outcome`)."""
+        self.step = self.horizon
 
     @property
     def full(self) -> bool:

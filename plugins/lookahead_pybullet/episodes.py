@@ -112,45 +112,50 @@ class EnvBatch:
             self.reset_one(i)
         return self.state.copy(), self.goal.copy()
 
-    def step(self, action: np.ndarray) -> dict[str, np.ndarray]:
-        """One control step of every environment; see :data:`STEP_KEYS`."""
+    def step(self, action: np.ndarray, rows: np.ndarray | None = None
+             ) -> dict[str, np.ndarray]:
+        """One control step of environments ``rows`` (default: all, in order); the arrays
+        of :data:`STEP_KEYS` hold those rows only, in that order."""
+        idx = np.arange(len(self.sims)) if rows is None else np.asarray(rows, dtype=np.int64)
         a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
-        nxt = np.empty_like(self.state)
-        for i, sim in enumerate(self.sims):
-            sim.apply(a[i])
+        nxt = np.empty((len(idx), self.state.shape[1]), dtype=self.state.dtype)
+        for j, i in enumerate(idx):
+            sim = self.sims[i]
+            sim.apply(a[j])
             sim.simulate()
-            sim.read(nxt[i])
+            sim.read(nxt[j])
         nxt[:, self.prev] = a
         task = self.task
         with torch.no_grad():
-            st, at = torch.from_numpy(self.state), torch.from_numpy(a)
-            nt, gt = torch.from_numpy(nxt), torch.from_numpy(self.goal)
+            st, at = torch.from_numpy(self.state[idx]), torch.from_numpy(a)
+            nt, gt = torch.from_numpy(nxt), torch.from_numpy(self.goal[idx])
             r, s, f = task.transition(st, at, nt, gt)
             reward, success, terminated = r.numpy(), s.numpy(), f.numpy()
-        self.ep_return += reward
-        self.ep_length += 1
-        self.ep_successes += success
-        truncated = (self.ep_length >= self.max_steps) & ~terminated
+        self.ep_return[idx] += reward
+        self.ep_length[idx] += 1
+        self.ep_successes[idx] += success
+        truncated = (self.ep_length[idx] >= self.max_steps) & ~terminated
         done = terminated | truncated
-        nan = np.full(len(self.sims), np.nan, dtype=np.float32)
+        nan = np.full(len(idx), np.nan, dtype=np.float32)
         out = {
             "reward": reward.astype(np.float32),
             "terminated": terminated.copy(),
             "truncated": truncated,
             "final_state": nxt.copy(),
             "success": success.copy(),
-            "episode_return": np.where(done, self.ep_return, nan).astype(np.float32),
-            "episode_length": np.where(done, self.ep_length, nan).astype(np.float32),
-            "episode_successes": np.where(done, self.ep_successes, nan).astype(np.float32),
+            "episode_return": np.where(done, self.ep_return[idx], nan).astype(np.float32),
+            "episode_length": np.where(done, self.ep_length[idx], nan).astype(np.float32),
+            "episode_successes": np.where(done, self.ep_successes[idx],
+                                          nan).astype(np.float32),
         }
-        self.state = nxt
-        for i in np.flatnonzero(success & ~done):
-            self._new_goal(int(i))
+        self.state[idx] = nxt
+        for j in np.flatnonzero(success & ~done):
+            self._new_goal(int(idx[j]))
         if self.autoreset:
-            for i in np.flatnonzero(done):
-                self.reset_one(int(i))
-        out["state"] = self.state.copy()
-        out["goal"] = self.goal.copy()
+            for j in np.flatnonzero(done):
+                self.reset_one(int(idx[j]))
+        out["state"] = self.state[idx]
+        out["goal"] = self.goal[idx]
         return out
 
     # ------------------------------------------------------------------ misc

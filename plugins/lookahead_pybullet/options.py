@@ -30,6 +30,12 @@ class PyBulletOptions(Options):
         1, ge=1, le=64, description="Worker processes; the environments are split evenly "
         "over them, each worker holding several PyBullet DIRECT clients.",
     )
+    worker_spin_ms: float = Field(
+        3.0, ge=0, le=100, description="After answering, a worker polls for the next "
+        "command for up to this long, yielding the CPU between polls, before it blocks "
+        "(0: block at once). Measured on a 2-core VM: training with 2 workers keeps 0.75 "
+        "of the random-action rate instead of 0.67 (docs/training.md).",
+    )
     start_method: Literal["fork", "spawn", "forkserver"] = Field(
         "fork", description="How worker processes start (multiprocessing). fork starts in "
         "milliseconds and needs no __main__ guard; spawn is the choice after CUDA or threads "

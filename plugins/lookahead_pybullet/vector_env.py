@@ -14,6 +14,8 @@ where one ended), ``success`` and, where an episode ended, ``episode_return``,
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
+import time
 import traceback
 import weakref
 from pathlib import Path
@@ -32,6 +34,13 @@ _INFO_KEYS = ("final_state", "success", "episode_return", "episode_length",
               "episode_successes")
 
 
+def _spin_until_ready(conn: Any, seconds: float) -> None:
+    """Poll ``conn`` for up to ``seconds``, yielding the CPU between polls."""
+    deadline = time.perf_counter() + seconds
+    while not conn.poll(0) and time.perf_counter() < deadline:
+        os.sched_yield()
+
+
 def _worker(conn: Any, options_json: str, hand_urdf: str, asset: ObjectAsset,
             env_ids: list[int]) -> None:
     """Worker loop: build the block, then answer (command, argument) messages."""
@@ -43,10 +52,15 @@ def _worker(conn: Any, options_json: str, hand_urdf: str, asset: ObjectAsset,
         options = PyBulletOptions.model_validate_json(options_json)
         batch = EnvBatch(options, Path(hand_urdf), asset, env_ids)
         conn.send(("ok", batch.info()))
+        spin = options.worker_spin_ms / 1e3
         while True:
+            if spin > 0:
+                _spin_until_ready(conn, spin)
             cmd, arg = conn.recv()
             if cmd == "step":
                 conn.send(("ok", batch.step(arg)))
+            elif cmd == "step_rows":
+                conn.send(("ok", batch.step(arg[1], arg[0])))
             elif cmd == "reset":
                 conn.send(("ok", batch.reset(arg)))
             elif cmd == "render":
@@ -111,6 +125,12 @@ def _shutdown(remotes: list[_Remote]) -> None:
         r.conn.close()
 
 
+def _result(out: dict[str, np.ndarray]) -> StepResult:
+    info = {k: out[k] for k in _INFO_KEYS}
+    return StepResult(out["state"], out["goal"], out["reward"], out["terminated"],
+                      out["truncated"], info)
+
+
 class PyBulletVectorEnv(VectorEnv):
     """``num_envs`` copies of the in-hand task over ``options.num_workers`` processes.
 
@@ -139,6 +159,11 @@ class PyBulletVectorEnv(VectorEnv):
         self._local: EnvBatch | None = None
         self._remotes: list[_Remote] = []
         self._closed = False
+        # row groups: global rows, and each worker's local rows, per group
+        self._groups: list[np.ndarray] = [np.arange(self.num_envs)]
+        self._group_local: list[list[np.ndarray]] = []
+        self._in_flight: list[int] = []  # groups started and not yet waited, in order
+        self._pending_local: tuple[int, np.ndarray] | None = None
         if workers == 1:
             self._local = EnvBatch(options, hand_urdf, asset, self._blocks[0])
         else:
@@ -170,7 +195,7 @@ class PyBulletVectorEnv(VectorEnv):
 
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Reset every environment; the first reset without a seed uses ``make_env``'s."""
-        self._check_open()
+        self._check_idle()
         if seed is None and not self._seeded:
             seed = self._seed
         self._seeded = True
@@ -181,7 +206,7 @@ class PyBulletVectorEnv(VectorEnv):
 
     def step(self, action: np.ndarray) -> StepResult:
         """One control step of every environment (actions clipped to ``[-1, 1]``)."""
-        self._check_open()
+        self._check_idle()
         action = np.asarray(action, dtype=np.float32)
         if action.shape != (self.num_envs, self.action_size):
             raise ValueError(
@@ -194,13 +219,67 @@ class PyBulletVectorEnv(VectorEnv):
         else:
             parts = self._gather("step", [action[b[0]:b[-1] + 1] for b in self._blocks])
             out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-        info = {k: out[k] for k in _INFO_KEYS}
-        return StepResult(out["state"], out["goal"], out["reward"], out["terminated"],
-                          out["truncated"], info)
+        return _result(out)
+
+    def row_groups(self, parts: int) -> list[np.ndarray]:
+        """Up to ``parts`` groups, group ``g`` the ``g``-th part of every worker's block
+        (one group, all rows, with a single worker or blocks smaller than ``parts``)."""
+        self._check_idle()
+        k = min(max(1, int(parts)), min(len(b) for b in self._blocks))
+        if self._local is not None:
+            k = 1
+        parts_of = [np.array_split(np.arange(len(b)), k) for b in self._blocks]
+        self._group_local = [[p[g] for p in parts_of] for g in range(k)]
+        self._groups = [np.concatenate([np.asarray(b)[p[g]] for b, p in
+                                        zip(self._blocks, parts_of)]) for g in range(k)]
+        return [g.copy() for g in self._groups]
+
+    def step_async(self, group: int, action: np.ndarray) -> None:
+        """Send one step of ``group``'s rows to the workers (see :meth:`row_groups`)."""
+        self._check_open()
+        if group in self._in_flight:
+            raise RuntimeError(f"group {group} already has a step in flight")
+        rows = self._groups[group]
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != (len(rows), self.action_size):
+            raise ValueError(f"action shape {action.shape} != ({len(rows)}, "
+                             f"{self.action_size}) for group {group}")
+        if not self._seeded:
+            self.reset()
+        if self._local is not None:
+            self._pending_local = (group, action)
+        else:
+            start = 0
+            for r, local in zip(self._remotes, self._group_local[group]):
+                r.send("step_rows", (local, action[start:start + len(local)]))
+                start += len(local)
+        self._in_flight.append(group)
+
+    def step_wait(self, group: int) -> StepResult:
+        """The result of ``group``'s step in flight (its rows, in its row order)."""
+        self._check_open()
+        if not self._in_flight or self._in_flight[0] != group:
+            raise RuntimeError(f"group {group} is not the next step in flight "
+                               f"(in flight: {self._in_flight})")
+        self._in_flight.pop(0)
+        if self._local is not None and self._pending_local is not None:
+            _, action = self._pending_local
+            self._pending_local = None
+            out = self._local.step(action, self._groups[group])
+        else:
+            parts = [r.recv() for r in self._remotes]
+            out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        return _result(out)
+
+    def _check_idle(self) -> None:
+        self._check_open()
+        if self._in_flight:
+            raise RuntimeError(f"steps of groups {self._in_flight} are still in flight; "
+                               "wait for them first")
 
     def render(self, index: int = 0, width: int = 320, height: int = 240) -> np.ndarray:
         """RGB frame ``[height, width, 3]`` of environment ``index`` (TinyRenderer)."""
-        self._check_open()
+        self._check_idle()
         if not 0 <= index < self.num_envs:
             raise IndexError(f"environment {index} of {self.num_envs}")
         for w, block in enumerate(self._blocks):

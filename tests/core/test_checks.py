@@ -144,3 +144,35 @@ def test_wrong_shapes_from_a_plugin_give_one_line_naming_it(install_dist):
     assert len(lines) == 1 and "Traceback" not in result.output
     assert ("simulator plugin 'badshape' (bad-shape 0.1) returned reset() state of shape [2, 4], "
             "expected [2, 3]") in lines[0]
+
+
+class GoodEnv(BadEnv):
+    def step(self, action):
+        z = np.zeros(4, np.float32)
+        return StepResult(np.zeros((4, 5), np.float32), np.zeros((4, 1), np.float32), z,
+                          z > 0, z > 0)
+
+
+def test_default_row_groups_are_one_synchronous_group():
+    env = checked_env(GoodEnv(), "plugin good")
+    (rows,) = env.row_groups(3)
+    assert rows.tolist() == [0, 1, 2, 3]
+    env.step_async(0, np.zeros((4, 2), np.float32))
+    with pytest.raises(RuntimeError, match="one group"):
+        env.step_async(0, np.zeros((4, 2), np.float32))
+    assert env.step_wait(0).state.shape == (4, 5)
+    with pytest.raises(RuntimeError, match="no step in flight"):
+        env.step_wait(0)
+    with pytest.raises(UserError, match="the caller.*group 0's action of shape \\[3, 2\\]"):
+        env.step_async(0, np.zeros((3, 2), np.float32))
+
+
+class OverlappingGroupsEnv(GoodEnv):
+    def row_groups(self, parts):
+        return [np.array([0, 1, 2]), np.array([2, 3])]
+
+
+def test_row_groups_that_do_not_split_the_rows_are_a_plugin_error():
+    env = checked_env(OverlappingGroupsEnv(), "plugin overlap")
+    with pytest.raises(UserError, match="plugin overlap returned row_groups\\(2\\)"):
+        env.row_groups(2)

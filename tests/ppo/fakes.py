@@ -97,3 +97,63 @@ class PointEnv(VectorEnv):
 
     def close(self):
         self.closed = True
+
+
+class RowClockEnv(VectorEnv):
+    """Copies that are clocks, stepped in interleaved groups (``step_async``/``step_wait``).
+
+    Row ``i``'s state is ``[i, t, a0, a1]``: its own step count ``t`` within the episode
+    and the last action; the goal is ``[i, 0]``; the reward of a step is ``i + t / 100``
+    with ``t`` after the step; an episode is truncated at ``max_episode_steps`` and reset
+    in the same step. Every row depends only on its own actions, so a trainer's
+    bookkeeping of groups can be checked row by row.
+    """
+
+    def __init__(self, num_envs: int = 6, max_episode_steps: int = 5) -> None:
+        self.num_envs = num_envs
+        self.task = PointTask()
+        self.max_episode_steps = max_episode_steps
+        self.control_dt = 0.1
+        self.groups = [np.arange(num_envs)]
+        self.in_flight: list[tuple[int, np.ndarray]] = []
+        self.calls: list[int] = []  # the groups waited, in order
+
+    def reset(self, seed=None):
+        n = self.num_envs
+        self.state = np.zeros((n, 4), dtype=np.float32)
+        self.state[:, 0] = np.arange(n)
+        self.goal = np.zeros((n, 2), dtype=np.float32)
+        self.goal[:, 0] = np.arange(n)
+        return self.state.copy(), self.goal.copy()
+
+    def _step_rows(self, rows: np.ndarray, action: np.ndarray) -> StepResult:
+        nxt = self.state[rows].copy()
+        nxt[:, 1] += 1
+        nxt[:, 2:] = action
+        reward = (nxt[:, 0] + nxt[:, 1] / 100).astype(np.float32)
+        trunc = nxt[:, 1] >= self.max_episode_steps
+        term = np.zeros(len(rows), dtype=bool)
+        nan = np.full(len(rows), np.nan, dtype=np.float32)
+        info = {"final_state": nxt.copy(), "success": term.copy(),
+                "episode_return": np.where(trunc, 0.0, nan).astype(np.float32),
+                "episode_length": np.where(trunc, nxt[:, 1], nan).astype(np.float32),
+                "episode_successes": np.where(trunc, 0.0, nan).astype(np.float32)}
+        nxt[trunc, 1:] = 0.0
+        self.state[rows] = nxt
+        return StepResult(nxt.copy(), self.goal[rows].copy(), reward, term, trunc, info)
+
+    def step(self, action):
+        return self._step_rows(np.arange(self.num_envs), np.asarray(action, np.float32))
+
+    def row_groups(self, parts):
+        self.groups = [np.arange(g, self.num_envs, parts) for g in range(parts)]
+        return [g.copy() for g in self.groups]
+
+    def step_async(self, group, action):
+        self.in_flight.append((group, np.asarray(action, np.float32)))
+
+    def step_wait(self, group):
+        g, action = self.in_flight.pop(0)
+        assert g == group, "groups waited out of order"
+        self.calls.append(g)
+        return self._step_rows(self.groups[g], action)

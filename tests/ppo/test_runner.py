@@ -168,3 +168,51 @@ def test_truncation_bootstraps_from_the_final_state_and_the_old_goal(tmp_path, m
     finals = [s for s, g in seen if s.shape[0] == 2 and np.allclose(s, next_state)
               and np.allclose(g, goal)]
     assert finals, "V(final observation) was not computed from final_state and old goal"
+
+
+@pytest.mark.parametrize("groups", [1, 2, 3])
+def test_grouped_stepping_keeps_every_row_in_order(tmp_path, groups):
+    from tests.ppo.fakes import RowClockEnv
+
+    env = RowClockEnv(num_envs=6, max_episode_steps=5)
+    _, rec = _train(tmp_path, steps=6 * 8 * 2, env=env, step_groups=groups)
+    assert len(rec.batches) == 16  # whole steps of all 6 rows, 8 a rollout, 2 rollouts
+    assert env.calls == [g for _ in range(16) for g in range(groups)]
+    rows = np.arange(6)
+    for k, (state, action, next_state, goal, reward, term, trunc) in enumerate(rec.batches):
+        clock = k % 5  # every row starts at t = 0 and is truncated after 5 steps
+        np.testing.assert_array_equal(state[:, 0], rows)
+        np.testing.assert_array_equal(state[:, 1], np.full(6, clock))
+        np.testing.assert_array_equal(goal[:, 0], rows)
+        np.testing.assert_array_equal(next_state[:, 1], np.full(6, clock + 1))
+        np.testing.assert_array_equal(next_state[:, 2:], action)  # each row's own action
+        np.testing.assert_allclose(reward, rows + (clock + 1) / 100, rtol=1e-6)
+        np.testing.assert_array_equal(trunc, np.full(6, clock == 4))
+        assert not term.any()
+
+
+def test_grouped_stepping_stores_rewards_and_values_per_row(tmp_path):
+    from lookahead_ppo.runner import OnPolicyRunner
+
+    from tests.ppo.fakes import RowClockEnv
+
+    env = RowClockEnv(num_envs=6, max_episode_steps=5)
+    rec = Recorder()
+    runner = OnPolicyRunner(env, PPOOptions(**{**OPTS, "step_groups": 2,
+                                               "normalize_input": False}),
+                            _ctx(tmp_path, 6 * 8, rec))
+    assert runner.learn() == "finished"
+    # what the policy saw and did, per row and step, is what that row's clock says
+    obs = runner.storage.obs_n.numpy()
+    np.testing.assert_array_equal(obs[:, :, 0], np.tile(np.arange(6), (8, 1)))
+    np.testing.assert_array_equal(obs[:, :, 1], np.tile((np.arange(8) % 5)[:, None], (1, 6)))
+    actions = runner.storage.actions.clamp(-1, 1).numpy()
+    np.testing.assert_array_equal(actions, np.stack([b[1] for b in rec.batches]))
+    scale = runner.opt.reward_scale
+    stored = runner.storage.rewards.numpy()
+    expected = np.stack([b[4] for b in rec.batches]) * scale
+    np.testing.assert_allclose(stored, expected, rtol=1e-6)
+    # time-limit bootstrapping: V(final observation) where a row was truncated, else 0
+    trunc = runner.storage.truncated.numpy()
+    finals = runner.storage.final_values.numpy()
+    assert (finals[~trunc] == 0).all() and (finals[trunc] != 0).all()

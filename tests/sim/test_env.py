@@ -164,3 +164,74 @@ def test_bad_options_are_one_line_user_errors() -> None:
         SIM.make_task({"object": "sphere"})
     with pytest.raises(UserError, match="num_envs"):
         SIM.make_env(PyBulletOptions(), 0, seed=0)
+
+
+def test_row_groups_step_each_copy_as_a_plain_step_would() -> None:
+    # successes, falls and truncations are frequent, so resets and new goals happen
+    # inside grouped steps too
+    opts = PyBulletOptions(num_workers=2, task={"success_tolerance": 1.6,
+                                                "fall_distance": 0.03,
+                                                "max_episode_steps": 9})
+    rng = np.random.default_rng(3)
+    actions = rng.uniform(-1, 1, (30, 5, 17)).astype(np.float32)
+    plain = SIM.make_env(opts, 5, seed=2)
+    grouped = SIM.make_env(opts, 5, seed=2)
+    try:
+        groups = grouped.row_groups(2)
+        # blocks [0, 1, 2] and [3, 4]: every group keeps both workers busy
+        assert [g.tolist() for g in groups] == [[0, 1, 3], [2, 4]]
+        plain.reset(seed=8)
+        grouped.reset(seed=8)
+        ends = 0
+        for a in actions:
+            ref = plain.step(a)
+            for g, rows in enumerate(groups):
+                grouped.step_async(g, a[rows])
+            for g, rows in enumerate(groups):
+                res = grouped.step_wait(g)
+                for name in ("state", "goal", "reward", "terminated", "truncated"):
+                    np.testing.assert_array_equal(getattr(res, name),
+                                                  getattr(ref, name)[rows])
+                for key, value in res.info.items():
+                    np.testing.assert_array_equal(value, ref.info[key][rows])
+            ends += int((ref.terminated | ref.truncated).sum())
+        assert ends > 5
+        # one step per group in flight, waited in the order started; plain calls wait
+        grouped.step_async(0, actions[0][groups[0]])
+        with pytest.raises(RuntimeError, match="already has a step in flight"):
+            grouped.step_async(0, actions[0][groups[0]])
+        with pytest.raises(RuntimeError, match="still in flight"):
+            grouped.step(actions[0])
+        grouped.step_async(1, actions[0][groups[1]])
+        with pytest.raises(RuntimeError, match="not the next step in flight"):
+            grouped.step_wait(1)
+        grouped.step_wait(0)
+        grouped.step_wait(1)
+        assert grouped.step(actions[1]).state.shape == (5, grouped.task.layout.size)
+    finally:
+        plain.close()
+        grouped.close()
+
+
+def test_one_worker_offers_one_group() -> None:
+    env = SIM.make_env(PyBulletOptions(), 3, seed=0)
+    try:
+        (rows,) = env.row_groups(4)
+        assert rows.tolist() == [0, 1, 2]
+        env.reset(seed=1)
+        env.step_async(0, np.zeros((3, 17), dtype=np.float32))
+        assert env.step_wait(0).state.shape == (3, env.task.layout.size)
+    finally:
+        env.close()
+
+
+def test_workers_that_spin_or_block_give_the_same_trajectories() -> None:
+    actions = np.random.default_rng(4).uniform(-1, 1, (8, 4, 17)).astype(np.float32)
+    runs = []
+    for spin in (0.0, 3.0):
+        env = SIM.make_env(PyBulletOptions(num_workers=2, worker_spin_ms=spin), 4, seed=1)
+        try:
+            runs.append(np.stack([r[3].state for r in rollout(env, actions, seed=2)]))
+        finally:
+            env.close()
+    np.testing.assert_array_equal(runs[0], runs[1])
