@@ -145,6 +145,7 @@ class OnPolicyRunner:
         self.last_saved: tuple[Path, int] | None = None
         self.sim_seconds = 0.0
         self.groups: list[np.ndarray] = [np.arange(env.num_envs)]
+        self._select: list[tuple[Any, Any]] = []
 
     # -- helpers ------------------------------------------------------------------------
 
@@ -223,12 +224,14 @@ class OnPolicyRunner:
         if opt.normalize_input and ctx.resume_from is None:
             model.obs_norm.update(obs)
         self.groups = [np.asarray(g, dtype=np.int64) for g in env.row_groups(opt.step_groups)]
+        self._select = [self._selector(g) for g in self.groups]
         per_iter = opt.horizon_length * env.num_envs
         t0, step0 = time.perf_counter(), self.step
         while self.step < ctx.total_steps:
             self.storage.clear()
             try:
-                collected = self._collect(state, goal, obs)
+                with torch.no_grad():
+                    collected = self._collect(state, goal, obs)
             except Exception:
                 if not ctx.should_stop():
                     raise
@@ -295,13 +298,20 @@ class OnPolicyRunner:
         self.storage.mark_full()
         return state, goal, obs, seen
 
+    def _selector(self, rows: np.ndarray) -> tuple[Any, Any]:
+        """How to index a group's rows in numpy and torch (a view when it is every row)."""
+        if np.array_equal(rows, np.arange(self.env.num_envs)):
+            return slice(None), slice(None)
+        return rows, torch.as_tensor(rows, device=self.device)
+
     def _start(self, t: int, g: int, state: np.ndarray, goal: np.ndarray,
                obs: torch.Tensor, seen: list[torch.Tensor], log: list[_StepLog] | None,
                in_flight: list[int]) -> None:
         """Act for group ``g`` at step ``t`` and send its step to the simulator."""
-        rows = self.groups[g]
-        idx = torch.as_tensor(rows, device=self.device)
+        rows, idx = self._select[g]
         obs_g = obs[idx]
+        if isinstance(idx, slice):  # a view, and _finish writes the next obs into obs
+            obs_g = obs_g.clone()
         seen.append(obs_g)
         obs_n = self.model.normalize_obs(obs_g)
         out = self.ppo.act(obs_n)
@@ -322,12 +332,11 @@ class OnPolicyRunner:
         res = self.env.step_wait(g)
         self.sim_seconds += time.perf_counter() - clock
         in_flight.remove(g)
-        rows = self.groups[g]
-        idx = torch.as_tensor(rows, device=self.device)
+        rows, idx = self._select[g]
         term = np.asarray(res.terminated, dtype=bool)
         trunc = np.asarray(res.truncated, dtype=bool)
         done = term | trunc
-        final_values = torch.zeros(len(rows), device=self.device)
+        final_values = torch.zeros(len(term), device=self.device)
         boot = trunc & ~term
         if opt.bootstrap_truncation and boot.any():
             final_obs = self._observe(res.info["final_state"][boot], goal[rows][boot])

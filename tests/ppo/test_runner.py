@@ -216,3 +216,28 @@ def test_grouped_stepping_stores_rewards_and_values_per_row(tmp_path):
     trunc = runner.storage.truncated.numpy()
     finals = runner.storage.final_values.numpy()
     assert (finals[~trunc] == 0).all() and (finals[trunc] != 0).all()
+
+
+@pytest.mark.parametrize("groups", [1, 2])
+def test_observation_statistics_see_each_step_once(tmp_path, groups):
+    from lookahead_ppo.runner import OnPolicyRunner
+
+    from lookahead_cli.nn.normalizer import RunningNormalizer
+    from tests.ppo.fakes import RowClockEnv
+
+    env = RowClockEnv(num_envs=6, max_episode_steps=5)
+    rec = Recorder()
+    runner = OnPolicyRunner(env, PPOOptions(**{**OPTS, "step_groups": groups}),
+                            _ctx(tmp_path, 6 * 8, rec))
+    assert runner.learn() == "finished"
+    # the statistics: the first reset's observations, then every observation acted on
+    task = env.task
+    first = task.observe(torch.from_numpy(rec.batches[0][0]), torch.from_numpy(
+        rec.batches[0][3]))
+    acted = torch.cat([task.observe(torch.from_numpy(b[0]), torch.from_numpy(b[3]))
+                       for b in rec.batches])
+    expected = RunningNormalizer(task.obs_size, clip=runner.opt.obs_clip)
+    expected.update(first)
+    expected.update(acted)
+    for name, value in expected.state_dict().items():
+        torch.testing.assert_close(runner.model.obs_norm.state_dict()[name], value)
