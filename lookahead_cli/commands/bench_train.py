@@ -79,7 +79,8 @@ def train(
     seed: SeedOpt = None, device: DeviceOpt = None, sim: SimOpt = None,
     policy: PolicyOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
-    """Samples/s of end-to-end training and of the same environment with random actions."""
+    """Samples/s of end-to-end training (after its first iteration) and of the same
+    environment with random actions."""
     session = session_from("benchmark-train", config=config, set_=set_, run_dir=run_dir,
                            seed=seed, device=device, json_out=json_out, debug=debug,
                            sim=sim, policy=policy)

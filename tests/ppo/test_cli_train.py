@@ -155,6 +155,32 @@ def test_benchmark_train_prints_both_rates_and_their_ratio(tmp_path):
     assert report["ratio"] == pytest.approx(report["samples_per_s"] /
                                             report["sim_samples_per_s"])
     assert report["steps"] == 128 and report["sim"] == "gym"
+    assert 0 < report["first_iteration_s"] <= report["wall_s"]
+
+
+def test_benchmark_train_rate_leaves_out_the_first_iteration(monkeypatch):
+    from lookahead_cli.commands import bench_train
+
+    clock = [0.0]
+    monkeypatch.setattr(bench_train.time, "perf_counter", lambda: clock[0])
+
+    class Twin:  # each random-action step takes 10 ms of the fake clock
+        num_envs = 2
+        task = types.SimpleNamespace(action_size=3)
+
+        def reset(self, seed=None):
+            pass
+
+        def step(self, action):
+            clock[0] += 0.01
+
+    inter = bench_train._Interleaved(Twin(), lambda step, metrics: None, 0, start=0.0)
+    for seconds, step in ((5.0, 100), (2.0, 200), (2.0, 300)):  # 5 s: startup + iteration
+        clock[0] += seconds
+        inter(step, {})
+    assert inter.first_iteration_s == pytest.approx(5.0)
+    assert inter.rate(300, clock[0]) == pytest.approx(200 / 4.0)  # not 300 / 9
+    assert inter.sim_steps / inter.sim_seconds == pytest.approx(2 / 0.01)
 
 
 def test_sigterm_saves_a_checkpoint_and_exits_cleanly(tmp_path):
