@@ -4,7 +4,7 @@
 # train, fit and evaluation stages. Budgets are far below the paper's (409.6 M samples); see
 # docs/reproduce.md. Every field is described in `lookahead_cli/reproduce/profile.py`.
 name: cpu
-description: One object and actuation on a 2-core CPU machine in a few hours.
+description: One object and actuation on a 2-core CPU machine in about half an hour.
 objects: [cube]
 actuations: [full]
 sim:
