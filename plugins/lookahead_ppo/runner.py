@@ -144,8 +144,8 @@ class OnPolicyRunner:
         self.ckpt_dir = Path(ctx.run_dir) / "checkpoints"
         self.last_saved: tuple[Path, int] | None = None
         self.sim_seconds = 0.0
-        self.groups: list[np.ndarray] = [np.arange(env.num_envs)]
-        self._select: list[tuple[Any, Any]] = []
+        # per group of copies: how to index its rows in numpy and in torch (row_groups)
+        self.groups: list[tuple[Any, Any]] = []
 
     # -- helpers ------------------------------------------------------------------------
 
@@ -223,8 +223,8 @@ class OnPolicyRunner:
         obs = self._observe(state, goal)
         if opt.normalize_input and ctx.resume_from is None:
             model.obs_norm.update(obs)
-        self.groups = [np.asarray(g, dtype=np.int64) for g in env.row_groups(opt.step_groups)]
-        self._select = [self._selector(g) for g in self.groups]
+        self.groups = [self._selector(np.asarray(g, dtype=np.int64))
+                       for g in env.row_groups(opt.step_groups)]
         per_iter = opt.horizon_length * env.num_envs
         t0, step0 = time.perf_counter(), self.step
         while self.step < ctx.total_steps:
@@ -276,9 +276,10 @@ class OnPolicyRunner:
         seen: list[torch.Tensor] = []
         # the sink takes whole steps: two slots, since acting for step t + 1 of one
         # group comes before the last group's step t is back
+        sink = ctx.transition_sink
         log = ([_StepLog(env.num_envs, state.shape[1], goal.shape[1],
                          self.task.action_size) for _ in range(2)]
-               if ctx.transition_sink is not None else None)
+               if sink is not None else None)
         in_flight: list[int] = []
         horizon = self.opt.horizon_length
         try:
@@ -291,8 +292,8 @@ class OnPolicyRunner:
                     self._finish(t, g, state, goal, obs, log, in_flight)
                     if t + 1 < horizon:
                         self._start(t + 1, g, state, goal, obs, seen, log, in_flight)
-                if log is not None and ctx.transition_sink is not None:
-                    log[t % 2].write(ctx.transition_sink)
+                if log is not None and sink is not None:
+                    log[t % 2].write(sink)
         finally:
             self._drain(in_flight)
         self.storage.mark_full()
@@ -308,7 +309,7 @@ class OnPolicyRunner:
                obs: torch.Tensor, seen: list[torch.Tensor], log: list[_StepLog] | None,
                in_flight: list[int]) -> None:
         """Act for group ``g`` at step ``t`` and send its step to the simulator."""
-        rows, idx = self._select[g]
+        rows, idx = self.groups[g]
         obs_g = obs[idx]
         if isinstance(idx, slice):  # a view, and _finish writes the next obs into obs
             obs_g = obs_g.clone()
@@ -332,7 +333,7 @@ class OnPolicyRunner:
         res = self.env.step_wait(g)
         self.sim_seconds += time.perf_counter() - clock
         in_flight.remove(g)
-        rows, idx = self._select[g]
+        rows, idx = self.groups[g]
         term = np.asarray(res.terminated, dtype=bool)
         trunc = np.asarray(res.truncated, dtype=bool)
         done = term | trunc

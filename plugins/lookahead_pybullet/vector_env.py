@@ -125,6 +125,11 @@ def _shutdown(remotes: list[_Remote]) -> None:
         r.conn.close()
 
 
+def _merge(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The workers' step arrays, concatenated in worker order."""
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
 def _result(out: dict[str, np.ndarray]) -> StepResult:
     info = {k: out[k] for k in _INFO_KEYS}
     return StepResult(out["state"], out["goal"], out["reward"], out["terminated"],
@@ -159,9 +164,10 @@ class PyBulletVectorEnv(VectorEnv):
         self._local: EnvBatch | None = None
         self._remotes: list[_Remote] = []
         self._closed = False
-        # row groups: global rows, and each worker's local rows, per group
-        self._groups: list[np.ndarray] = [np.arange(self.num_envs)]
+        # row groups: global rows, and each worker's local rows, per group (row_groups)
+        self._groups: list[np.ndarray] = []
         self._group_local: list[list[np.ndarray]] = []
+        self._set_groups(1)
         self._in_flight: list[int] = []  # groups started and not yet waited, in order
         self._pending_local: tuple[int, np.ndarray] | None = None
         if workers == 1:
@@ -217,14 +223,18 @@ class PyBulletVectorEnv(VectorEnv):
         if self._local is not None:
             out = self._local.step(action)
         else:
-            parts = self._gather("step", [action[b[0]:b[-1] + 1] for b in self._blocks])
-            out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+            out = _merge(self._gather("step", [action[b[0]:b[-1] + 1]
+                                               for b in self._blocks]))
         return _result(out)
 
     def row_groups(self, parts: int) -> list[np.ndarray]:
         """Up to ``parts`` groups, group ``g`` the ``g``-th part of every worker's block
         (one group, all rows, with a single worker or blocks smaller than ``parts``)."""
         self._check_idle()
+        self._set_groups(parts)
+        return [g.copy() for g in self._groups]
+
+    def _set_groups(self, parts: int) -> None:
         k = min(max(1, int(parts)), min(len(b) for b in self._blocks))
         if self._local is not None:
             k = 1
@@ -232,7 +242,6 @@ class PyBulletVectorEnv(VectorEnv):
         self._group_local = [[p[g] for p in parts_of] for g in range(k)]
         self._groups = [np.concatenate([np.asarray(b)[p[g]] for b, p in
                                         zip(self._blocks, parts_of)]) for g in range(k)]
-        return [g.copy() for g in self._groups]
 
     def step_async(self, group: int, action: np.ndarray) -> None:
         """Send one step of ``group``'s rows to the workers (see :meth:`row_groups`)."""
@@ -265,11 +274,8 @@ class PyBulletVectorEnv(VectorEnv):
         if self._local is not None and self._pending_local is not None:
             _, action = self._pending_local
             self._pending_local = None
-            out = self._local.step(action, self._groups[group])
-        else:
-            parts = [r.recv() for r in self._remotes]
-            out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-        return _result(out)
+            return _result(self._local.step(action, self._groups[group]))
+        return _result(_merge([r.recv() for r in self._remotes]))
 
     def _check_idle(self) -> None:
         self._check_open()

@@ -235,3 +235,17 @@ def test_workers_that_spin_or_block_give_the_same_trajectories() -> None:
         finally:
             env.close()
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_without_row_groups_every_row_is_one_group() -> None:
+    env = SIM.make_env(PyBulletOptions(num_workers=2), 4, seed=0)
+    ref = SIM.make_env(PyBulletOptions(num_workers=2), 4, seed=0)
+    try:
+        env.reset(seed=1)
+        ref.reset(seed=1)
+        action = np.random.default_rng(0).uniform(-1, 1, (4, 17)).astype(np.float32)
+        env.step_async(0, action)
+        np.testing.assert_array_equal(env.step_wait(0).state, ref.step(action).state)
+    finally:
+        env.close()
+        ref.close()
