@@ -77,7 +77,7 @@ class PPOOptions(Options):
         "policy acts for one group while the simulator steps the others (1: act for all, "
         "then step all). The simulator may offer fewer (PyBullet: one with a single "
         "worker). It pays only with CPU cores to spare beside the simulator's workers; "
-        "on 2 cores with 2 workers, 2 groups trained 18% slower (docs/training.md).",
+        "on 2 cores with 2 workers, 2 groups trained about 20% slower (docs/training.md).",
     )
     gamma: float = Field(0.99, gt=0, le=1, description="Discount. Source: IsaacGymEnvs gamma.")
     gae_lambda: float = Field(

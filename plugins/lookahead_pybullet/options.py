@@ -33,8 +33,8 @@ class PyBulletOptions(Options):
     worker_spin_ms: float = Field(
         3.0, ge=0, le=100, description="After answering, a worker polls for the next "
         "command for up to this long, yielding the CPU between polls, before it blocks "
-        "(0: block at once). Measured on a 2-core VM: training with 2 workers keeps 0.75 "
-        "of the random-action rate instead of 0.67 (docs/training.md).",
+        "(0: block at once). Measured on a 2-core VM: training with 2 workers keeps 0.74-0.75 "
+        "of the random-action rate instead of 0.64-0.67 (docs/training.md).",
     )
     start_method: Literal["fork", "spawn", "forkserver"] = Field(
         "fork", description="How worker processes start (multiprocessing). fork starts in "

@@ -1,0 +1,38 @@
+"""The throughput benchmark scripts under examples/benchmarks run and print their JSON."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPTS = ROOT / "examples" / "benchmarks"
+
+
+def _run(script: str, *args: str) -> list[dict]:
+    out = subprocess.run([sys.executable, str(SCRIPTS / script), *args], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+
+
+def test_train_breakdown_times_the_runner_parts():
+    *_, parts = _run("train_breakdown.py", "--sim", "gym", "--steps", "64", "--num-envs",
+                     "2", "--set", "policy.options.trunk_units=[16,16]",
+                     "--set", "policy.options.horizon_length=16")
+    timed = parts["parts"]
+    assert timed["update"]["calls"] == 64 // 32
+    assert timed["act"]["calls"] == timed["step_wait"]["calls"] == 64 // 2
+    assert timed["finish"]["seconds"] >= timed["step_wait"]["seconds"]
+
+
+def test_worker_wakeup_reports_every_row():
+    out = subprocess.run([sys.executable, str(SCRIPTS / "worker_wakeup.py"), "--steps", "3",
+                          "--num-envs", "2", "--gap-ms", "0.1"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    report = json.loads(out.stdout)
+    rows = {(r["worker_spin_ms"], r["between_steps"], r["actions"]) for r in report["rows"]}
+    assert len(rows) == 8 and all(r["step_samples_per_s"] > 0 for r in report["rows"])
