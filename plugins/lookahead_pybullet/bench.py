@@ -16,12 +16,13 @@ from typing import Any
 
 import numpy as np
 import pybullet as pb
+from lookahead_rh8d import rh8d
+from lookahead_rh8d.actuation import TENDONS, UNDER_POSITION_JOINTS
+from lookahead_rh8d.synergy import AdaptiveSynergy
 
 from . import hand as handmod
-from . import objects, rh8d
-from .actuation import TENDONS, UNDER_POSITION_JOINTS
+from . import objects
 from .options import PyBulletOptions
-from .synergy import AdaptiveSynergy
 
 
 def _client(o: PyBulletOptions, asset: objects.ObjectAsset) -> dict[str, Any]:

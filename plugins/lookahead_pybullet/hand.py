@@ -5,7 +5,7 @@ x runs from the wrist toward the fingertips, y toward the little finger, z up. W
 rotation and wrist adduction are fixed (or held at 0 by their motors, ``wrist:
 locked``); the other 17 joints are actuated, either each by position (``full``) or as the
 real hand (``under``): wrist flexion and thumb abduction by position, the four tendons
-through :class:`~lookahead_pybullet.synergy.AdaptiveSynergy`.
+through :class:`~lookahead_rh8d.synergy.AdaptiveSynergy`.
 """
 
 from __future__ import annotations
@@ -13,16 +13,17 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pybullet as pb
+from lookahead_rh8d import rh8d
+from lookahead_rh8d.actuation import TENDONS, UNDER_POSITION_JOINTS
+from lookahead_rh8d.synergy import AdaptiveSynergy
 
-from . import rh8d
-from .actuation import TENDONS, UNDER_POSITION_JOINTS
 from .objects import ObjectAsset
 from .options import PyBulletOptions
-from .synergy import AdaptiveSynergy
 
 #: Base orientation that turns the palm up: forearm z -> world x, forearm y -> world -z.
 MOUNT_QUAT = (0.5, -0.5, 0.5, -0.5)
@@ -264,3 +265,74 @@ class HandSim:
         """Disconnect the client."""
         with contextlib.suppress(pb.error):
             pb.disconnect(physicsClientId=self.cid)
+
+
+class PyBulletPhysics:
+    """``count`` :class:`HandSim` clients behind the shared
+    :class:`~lookahead_rh8d.episodes.HandPhysics` protocol (one client per copy).
+
+    Args:
+        options: the simulator options.
+        hand_urdf: the hand's URDF.
+        asset: the cached object.
+        count: clients to start.
+    """
+
+    def __init__(self, options: PyBulletOptions, hand_urdf: Path, asset: ObjectAsset,
+                 count: int) -> None:
+        self.sims = [HandSim(options, hand_urdf, asset) for _ in range(count)]
+        sim = self.sims[0]
+        self.lower, self.upper = sim.lower, sim.upper
+        self.pos_local = np.asarray(sim.pos_local)
+        self.spawn = sim.spawn
+        self.asset = asset
+
+    def step(self, rows: np.ndarray, action: np.ndarray, out: np.ndarray) -> None:
+        """Apply, simulate and read each copy of ``rows`` in turn."""
+        for j, i in enumerate(rows):
+            sim = self.sims[i]
+            sim.apply(action[j])
+            sim.simulate()
+            sim.read(out[j])
+
+    def reset(self, i: int, joint_pos: np.ndarray, obj_pos: np.ndarray,
+              obj_quat: np.ndarray) -> None:
+        """See :meth:`HandSim.reset`."""
+        self.sims[i].reset(joint_pos, obj_pos, obj_quat)
+
+    def read(self, i: int, out: np.ndarray) -> None:
+        """See :meth:`HandSim.read`."""
+        self.sims[i].read(out)
+
+    def lowest_point(self, quat: np.ndarray) -> float:
+        """See :meth:`HandSim.lowest_point`."""
+        return self.sims[0].lowest_point(quat)
+
+    def render(self, i: int, width: int, height: int, goal: np.ndarray) -> np.ndarray:
+        """See :meth:`HandSim.render`."""
+        return self.sims[i].render(width, height, goal)
+
+    def close(self) -> None:
+        """Disconnect every client."""
+        for sim in self.sims:
+            sim.close()
+        self.sims = []
+
+
+@dataclass(frozen=True)
+class PyBulletBuilder:
+    """Builds :class:`PyBulletPhysics` blocks (picklable, for worker processes).
+
+    Attributes:
+        options: the simulator options.
+        hand_urdf: the hand's URDF.
+        asset: the cached object.
+    """
+
+    options: PyBulletOptions
+    hand_urdf: Path
+    asset: ObjectAsset
+
+    def __call__(self, count: int) -> PyBulletPhysics:
+        """``count`` clients."""
+        return PyBulletPhysics(self.options, self.hand_urdf, self.asset, count)

@@ -1,7 +1,7 @@
-"""The manipulated objects: cube, egg and parallelepiped, built with trimesh.
+"""The objects' PyBullet files: an OBJ mesh and two URDFs per object, cached.
 
-Mass and inertia come from trimesh (density times the mesh's volume and its moment of
-inertia), never typed in. Each object is written once into a cache directory as an OBJ
+The geometry, mass and inertia come from :mod:`lookahead_rh8d.objects` (trimesh, shared
+with the MuJoCo backend). Each object is written once into a cache directory as an OBJ
 mesh plus two URDFs (the dynamic object, and a visual-only copy that shows the goal in
 renders); every environment then loads the cached files.
 """
@@ -10,22 +10,26 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from lookahead_rh8d.objects import (
+    CUBE_SIDE,
+    EGG_SEMI_AXES,
+    NOMINAL_DENSITY,
+    ObjectGeometry,
+    cache_root,
+    geometry_of,
+    mesh,
+    resting_half_height,
+)
 
 from lookahead_cli.runs import atomic_write_text
 
-#: Nominal density, kg/m^3 (IsaacGymEnvs in-hand tasks: ``object_asset_options.density = 500``).
-NOMINAL_DENSITY = 500.0
-#: Cube side (m): the facts file suggests 0.04-0.05 m for the RH8D's ~0.08 m palm.
-CUBE_SIDE = 0.045
-#: Egg semi-axes (m): 6 cm long, 4.5 cm across, lying along x.
-EGG_SEMI_AXES = (0.030, 0.0225, 0.0225)
-#: Icosphere subdivisions of the egg's convex mesh (162 vertices).
-EGG_SUBDIVISIONS = 2
+__all__ = ["CUBE_SIDE", "EGG_SEMI_AXES", "NOMINAL_DENSITY", "ObjectAsset", "build",
+           "cache_root", "resting_half_height"]
+
 #: Bump when the files written change, so that old caches are not reused.
 ASSET_VERSION = 1
 
@@ -35,68 +39,18 @@ _FACE_COLOURS = (
 )
 
 
-def cache_root() -> Path:
-    """``$LOOKAHEAD_CACHE`` or ``~/.cache/lookahead``."""
-    env = os.environ.get("LOOKAHEAD_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "lookahead"
-
-
 @dataclass(frozen=True)
-class ObjectAsset:
-    """A cached object: files, physical properties and resting geometry.
+class ObjectAsset(ObjectGeometry):
+    """A cached object: its geometry (:class:`~lookahead_rh8d.objects.ObjectGeometry`)
+    and its files.
 
     Attributes:
-        name: ``cube``, ``egg`` or ``parallelepiped``.
         urdf: the dynamic object's URDF.
         goal_urdf: a visual-only copy (no collision, no mass) for renders.
-        mass: kg, density times the mesh volume.
-        inertia: principal moments (kg m^2) about the centre of mass.
-        half_height: half the object's extent along z when it rests in its identity
-            orientation (the resting height of its centre above the palm).
-        radius: the largest distance from the centre to the surface.
-        half_extents: half the box's sides, or the ellipsoid's semi-axes (m).
     """
 
-    name: str
-    urdf: Path
-    goal_urdf: Path
-    mass: float
-    inertia: tuple[float, float, float]
-    half_height: float
-    radius: float
-    half_extents: tuple[float, float, float]
-
-    def support(self, direction: np.ndarray) -> float:
-        """How far the object reaches from its centre along a unit ``direction``
-        given in the object's frame."""
-        d = np.asarray(direction, dtype=float)
-        h = np.asarray(self.half_extents)
-        if self.name == "egg":
-            return float(np.sqrt(((d * h) ** 2).sum()))
-        return float((np.abs(d) * h).sum())
-
-
-def resting_half_height(name: str, size: float = 1.0) -> float:
-    """Height (m) of the object's centre above the palm when it rests in its identity
-    orientation (all three objects are ``CUBE_SIDE`` tall)."""
-    if name not in ("cube", "egg", "parallelepiped"):
-        raise ValueError(f"unknown object {name!r}")
-    return CUBE_SIDE * size / 2.0
-
-
-def _mesh(name: str, size: float):
-    import trimesh
-
-    if name == "cube":
-        return trimesh.creation.box(extents=[CUBE_SIDE * size] * 3)
-    if name == "parallelepiped":
-        return trimesh.creation.box(extents=[2 * CUBE_SIDE * size, CUBE_SIDE * size,
-                                             CUBE_SIDE * size])
-    if name == "egg":
-        mesh = trimesh.creation.icosphere(subdivisions=EGG_SUBDIVISIONS)
-        mesh.apply_scale([a * size for a in EGG_SEMI_AXES])
-        return mesh
-    raise ValueError(f"unknown object {name!r}")
+    urdf: Path = Path()
+    goal_urdf: Path = Path()
 
 
 def _num(v: float) -> str:
@@ -170,14 +124,9 @@ def build(name: str, density: float = 1.0, size: float = 1.0,
         size: multiplier of the nominal dimensions.
         root: cache root (default :func:`cache_root`).
     """
-    mesh = _mesh(name, size)
-    mesh.density = NOMINAL_DENSITY * density
-    mass = float(mesh.mass)
-    tensor = np.asarray(mesh.moment_inertia, dtype=float)
-    inertia = np.diag(tensor)
-    if not np.allclose(tensor, np.diag(inertia), atol=1e-12 + 1e-6 * inertia.max()):
-        raise ValueError(f"{name}: inertia is not diagonal in the mesh frame")
-    extents = mesh.extents
+    shape = mesh(name, size, density)
+    geo = geometry_of(name, shape)
+    extents = shape.extents
     key = json.dumps({"v": ASSET_VERSION, "name": name, "density": density, "size": size},
                      sort_keys=True)
     digest = hashlib.sha256(key.encode()).hexdigest()[:12]
@@ -194,10 +143,9 @@ def build(name: str, density: float = 1.0, size: float = 1.0,
     if not (urdf.is_file() and goal_urdf.is_file()):
         folder.mkdir(parents=True, exist_ok=True)
         if name == "egg":
-            atomic_write_text(folder / "object.obj", mesh.export(file_type="obj"))
-        atomic_write_text(urdf, _urdf(name, visuals, collision, mass, inertia))
+            atomic_write_text(folder / "object.obj", shape.export(file_type="obj"))
+        atomic_write_text(urdf, _urdf(name, visuals, collision, geo.mass,
+                                      np.asarray(geo.inertia)))
         atomic_write_text(goal_urdf, _urdf(f"{name}_goal", visuals, None, 0.0, np.zeros(3)))
-    radius = float(np.linalg.norm(mesh.vertices, axis=1).max())
-    return ObjectAsset(name, urdf, goal_urdf, mass, tuple(float(v) for v in inertia),
-                       float(extents[2]) / 2.0, radius,
-                       tuple(float(e) / 2.0 for e in extents))
+    return ObjectAsset(geo.name, geo.mass, geo.inertia, geo.half_height, geo.radius,
+                       geo.half_extents, urdf, goal_urdf)

@@ -4,43 +4,13 @@ from __future__ import annotations
 
 from typing import Literal
 
+from lookahead_rh8d.options import HandOptions
 from pydantic import Field
 
-from lookahead_cli.config import Options
-from lookahead_cli.task.inhand import InHandTaskOptions
 
-
-class PyBulletOptions(Options):
+class PyBulletOptions(HandOptions):
     """The hand, the object, the physics and the task of the ``pybullet`` simulator."""
 
-    object: Literal["cube", "egg", "parallelepiped"] = Field(
-        "cube", description="Object on the palm: cube (4.5 cm), egg (ellipsoid 6 x 4.5 cm) or "
-        "parallelepiped (x twice the cube's side).",
-    )
-    actuation: Literal["full", "under"] = Field(
-        "full", description="full: 17 position-controlled joints, 17 actions; under: the real "
-        "hand's 6 actuators (wrist flexion, thumb abduction, 4 tendons), 6 actions.",
-    )
-    density: float = Field(
-        1.0, gt=0, description="Object density multiplier of the nominal 500 kg/m^3 "
-        "(IsaacGymEnvs' object density); the paper tests 0.5 to 32.",
-    )
-    size: float = Field(1.0, gt=0, description="Object size multiplier (all dimensions).")
-    num_workers: int = Field(
-        1, ge=1, le=64, description="Worker processes; the environments are split evenly "
-        "over them, each worker holding several PyBullet DIRECT clients.",
-    )
-    worker_spin_ms: float = Field(
-        3.0, ge=0, le=100, description="After answering, a worker polls for the next "
-        "command for up to this long, yielding the CPU between polls, before it blocks "
-        "(0: block at once). Measured on a 2-core VM: training with 2 workers keeps 0.74-0.75 "
-        "of the random-action rate instead of 0.64-0.67 (docs/training.md).",
-    )
-    start_method: Literal["fork", "spawn", "forkserver"] = Field(
-        "fork", description="How worker processes start (multiprocessing). fork starts in "
-        "milliseconds and needs no __main__ guard; spawn is the choice after CUDA or threads "
-        "that must not be forked.",
-    )
     wrist: Literal["fixed", "locked"] = Field(
         "fixed", description="How wrist rotation and adduction are held at 0 (paper): "
         "'fixed' loads the URDF variant where they are fixed joints (faster), 'locked' the "
@@ -49,10 +19,6 @@ class PyBulletOptions(Options):
     # ------------------------------------------------------------------ physics
     timestep: float = Field(
         1.0 / 240.0, gt=0, le=0.05, description="Physics substep (s); PyBullet's default 1/240."
-    )
-    substeps: int = Field(
-        4, ge=1, le=64, description="Physics substeps per control step: 1/240 s x 4 = 60 Hz "
-        "control (paper).",
     )
     solver_iterations: int = Field(
         20, ge=1, le=500, description="Constraint-solver iterations per substep "
@@ -78,35 +44,7 @@ class PyBulletOptions(Options):
     velocity_gain: float = Field(
         1.0, ge=0, le=1, description="PD velocity gain of PyBullet's POSITION_CONTROL."
     )
-    wrist_force: float = Field(
-        20.0, gt=0, description="Force limit (N m) of the wrist joints' motors (facts: "
-        "effort limit 20 N m).",
-    )
-    finger_force: float = Field(
-        1.0, gt=0, description="Force limit (N m) of the position-controlled finger and "
-        "thumb joints. The facts' 20 N m would crush a 45 g object; 1 N m is the order of "
-        "the Shadow hand's finger actuators in IsaacGymEnvs/OpenAI.",
-    )
-    max_joint_velocity: float = Field(
-        2.0, gt=0, description="Velocity limit (rad/s) of the position-controlled joints "
-        "(facts: 2 rad/s).",
-    )
     # ------------------------------------------------------------------ tendons
-    tendon_stiffness: float = Field(
-        2000.0, gt=0, description="Tendon stiffness k_t (N/m) in tau_M = k_t (theta_motor - "
-        "R q) (adaptive synergies, position input).",
-    )
-    joint_stiffness: float = Field(
-        0.1, gt=0, description="Joint spring stiffness K (N m/rad) in tau = R^T tau_M - K q.",
-    )
-    moment_arm: float = Field(
-        0.0035, gt=0, description="Tendon moment arm per radian of joint range (m/rad): "
-        "R_i = moment_arm * upper_i, so a free finger reaches all its limits together.",
-    )
-    closure_margin: float = Field(
-        0.25, ge=0, description="Full tendon command closes a free finger this fraction past "
-        "its limits, so that it closes fully against gravity.",
-    )
     tendon_position_gain: float = Field(
         0.3, gt=0, le=1, description="Gain of the joint motors that realise the synergy law: "
         "each tendon joint is driven toward its synergy equilibrium with the synergy torque "
@@ -119,20 +57,4 @@ class PyBulletOptions(Options):
     tendon_max_joint_velocity: float = Field(
         6.0, gt=0, description="Velocity limit (rad/s) of tendon-driven joints (a free "
         "finger closes in ~0.3 s, facts).",
-    )
-    # ------------------------------------------------------------------ resets
-    reset_position_noise: float = Field(
-        0.01, ge=0, description="Uniform noise (m) on the object's spawn x and y "
-        "(IsaacGymEnvs resetPositionNoise 0.01).",
-    )
-    reset_joint_noise: float = Field(
-        0.2, ge=0, le=1, description="Joint reset noise as a fraction of each joint's range "
-        "(IsaacGymEnvs resetDofPosRandomInterval 0.2).",
-    )
-    drop_height: float = Field(
-        0.005, ge=0, description="Clearance (m) between the palm and the object's lowest "
-        "point at spawn.",
-    )
-    task: InHandTaskOptions = Field(
-        default_factory=InHandTaskOptions, description="Reward scales and episode rules."
     )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
+from lookahead_rh8d.actuation import build_task
 from pydantic import BaseModel, ValidationError
 
 from lookahead_cli.config import format_validation_error
@@ -11,7 +12,6 @@ from lookahead_cli.contracts import SimulatorPlugin, VectorEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task.inhand import InHandTask
 
-from .actuation import build_task
 from .options import PyBulletOptions
 
 
@@ -31,6 +31,17 @@ def coerce_options(options: Any) -> PyBulletOptions:
         raise UserError(format_validation_error(exc, prefix="sim.options")) from exc
 
 
+def _builder(opts: PyBulletOptions) -> Any:
+    """The picklable builder of PyBullet copies for these options."""
+    from lookahead_rh8d import rh8d
+
+    from . import objects
+    from .hand import PyBulletBuilder
+
+    asset = objects.build(opts.object, opts.density, opts.size)
+    return PyBulletBuilder(opts, rh8d.hand_urdf_path(), asset)
+
+
 class PyBulletSimulator(SimulatorPlugin):
     """Factory of the PyBullet in-hand environments (entry point ``pybullet``)."""
 
@@ -46,24 +57,19 @@ class PyBulletSimulator(SimulatorPlugin):
 
     def make_env(self, options: BaseModel, num_envs: int, seed: int) -> VectorEnv:
         """``num_envs`` environments over ``options.num_workers`` processes."""
-        from . import objects, rh8d
-        from .vector_env import PyBulletVectorEnv
+        from lookahead_rh8d.vector_env import HandVectorEnv
 
         opts = coerce_options(options)
         if num_envs < 1:
             raise UserError(f"num_envs must be at least 1, got {num_envs}")
-        asset = objects.build(opts.object, opts.density, opts.size)
-        return PyBulletVectorEnv(opts, num_envs, seed, rh8d.hand_urdf_path(), asset)
+        return HandVectorEnv(_builder(opts), num_envs, seed, "PyBullet")
 
     def make_gym_env(self, options: BaseModel | None = None,
                      render_mode: str | None = None) -> Any:
         """One environment as a ``gymnasium.Env`` (observations from ``task.observe``)."""
-        from . import objects, rh8d
-        from .gym_env import InHandEnv
+        from lookahead_rh8d.gym_env import InHandEnv
 
-        opts = coerce_options(options)
-        asset = objects.build(opts.object, opts.density, opts.size)
-        return InHandEnv(opts, rh8d.hand_urdf_path(), asset, render_mode=render_mode)
+        return InHandEnv(_builder(coerce_options(options)), render_mode=render_mode)
 
     def raw_steps_per_s(self, options: BaseModel, num_envs: int, actions: Any,
                         clock: Any = None) -> float:

@@ -24,10 +24,9 @@ def asset_cache(tmp_path_factory):
 
 def make_batch(autoreset: bool = True, env_ids=(0,), **options):
     """An in-process :class:`EnvBatch` with these options."""
-    from lookahead_pybullet import objects, rh8d
-    from lookahead_pybullet.episodes import EnvBatch
     from lookahead_pybullet.options import PyBulletOptions
+    from lookahead_pybullet.plugin import _builder
+    from lookahead_rh8d.episodes import EnvBatch
 
     opts = PyBulletOptions(**options)
-    asset = objects.build(opts.object, opts.density, opts.size)
-    return EnvBatch(opts, rh8d.hand_urdf_path(), asset, list(env_ids), autoreset=autoreset)
+    return EnvBatch(opts, _builder(opts)(len(env_ids)), list(env_ids), autoreset=autoreset)

@@ -76,7 +76,7 @@ def test_object_stays_at_a_tilt_below_the_friction_angle() -> None:
 def test_free_joints_reach_their_targets_within_half_a_second() -> None:
     batch = make_batch(reset_joint_noise=0.0)
     batch.reset(seed=3)
-    sim = batch.sims[0]
+    sim = batch.physics.sims[0]
     pb.resetBasePositionAndOrientation(sim.obj, [0.0, 0.5, 2.0], [0, 0, 0, 1],
                                        physicsClientId=sim.cid)  # out of the way
     pb.changeDynamics(sim.obj, -1, mass=0.0, physicsClientId=sim.cid)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 import pytest
-from lookahead_pybullet.synergy import AdaptiveSynergy
+from lookahead_rh8d.synergy import AdaptiveSynergy
 
 from .conftest import make_batch
 
@@ -46,7 +46,7 @@ def test_blocked_proximal_raises_the_tension_on_the_others() -> None:
 
 def _tendon_run(command: float, block_proximal: float | None, steps: int) -> np.ndarray:
     batch = make_batch(actuation="under", reset_joint_noise=0.0)
-    sim = batch.sims[0]
+    sim = batch.physics.sims[0]
     batch.reset(seed=0)
     pb.resetBasePositionAndOrientation(sim.obj, [0.0, 0.5, 2.0], [0, 0, 0, 1],
                                        physicsClientId=sim.cid)  # out of the way

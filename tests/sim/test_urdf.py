@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pybullet as pb
 import pytest
-from lookahead_pybullet import rh8d
+from lookahead_rh8d import rh8d
 
 #: Joint limits as printed in shared/rh8d-facts.md (a second, independent copy).
 FACT_LIMITS = {
@@ -20,7 +20,7 @@ FACT_LIMITS = {
 def test_committed_urdf_equals_regenerated(tmp_path) -> None:
     committed = rh8d.repo_urdf_path()
     assert committed.is_file(), "urdf/rh8dr_right.urdf is missing: run python -m " \
-        "lookahead_pybullet.rh8d --out urdf/rh8dr_right.urdf"
+        "lookahead_rh8d.rh8d --out urdf/rh8dr_right.urdf"
     out = tmp_path / "hand.urdf"
     assert rh8d.main(["--out", str(out)]) == 0
     assert out.read_text() == committed.read_text()

@@ -8,9 +8,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from .episodes import EnvBatch
-from .objects import ObjectAsset
-from .options import PyBulletOptions
+from .episodes import EnvBatch, PhysicsBuilder
 
 
 class InHandEnv(gym.Env):
@@ -21,18 +19,16 @@ class InHandEnv(gym.Env):
     (``truncated``); call :meth:`reset` then.
 
     Args:
-        options: simulator options (``num_workers`` is ignored: one client, this process).
-        hand_urdf: the hand's URDF.
-        asset: the cached object.
+        builder: builds the one copy, in this process (``num_workers`` is ignored).
         render_mode: ``None`` or ``"rgb_array"``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 60}
 
-    def __init__(self, options: PyBulletOptions, hand_urdf: Any, asset: ObjectAsset,
-                 render_mode: str | None = None) -> None:
+    def __init__(self, builder: PhysicsBuilder, render_mode: str | None = None) -> None:
         super().__init__()
-        self.batch = EnvBatch(options, hand_urdf, asset, [0], autoreset=False)
+        options = builder.options
+        self.batch = EnvBatch(options, builder(1), [0], autoreset=False)
         self.task = self.batch.task
         self.render_mode = render_mode
         self.metadata = {**self.metadata,

@@ -1,4 +1,4 @@
-"""How actions drive the hand, and the task built on it (no PyBullet import here).
+"""How actions drive the hand, and the task built on it (no simulator imported here).
 
 Fully actuated: one action per actuated joint, mapped linearly onto its limits.
 Under-actuated (the real RH8D's actuators): wrist flexion and thumb abduction by
@@ -12,7 +12,7 @@ from lookahead_cli.task.inhand import InHandTask
 
 from . import rh8d
 from .objects import resting_half_height
-from .options import PyBulletOptions
+from .options import HandOptions
 
 #: Position-controlled joints of the under-actuated hand, in action order.
 UNDER_POSITION_JOINTS = ("wrist_flexion", "thumb_abduction")
@@ -38,8 +38,8 @@ def under_joint_action() -> list[int]:
     return out
 
 
-def build_task(options: PyBulletOptions) -> InHandTask:
-    """The in-hand task of these options (no simulator started, PyBullet not imported)."""
+def build_task(options: HandOptions) -> InHandTask:
+    """The in-hand task of these options (no simulator started, no simulator imported)."""
     lower, upper = rh8d.joint_limits()
     spawn = (0.0, 0.0, resting_half_height(options.object, options.size))
     if options.actuation == "full":

@@ -1,9 +1,10 @@
 """The vectorized environment: ``num_envs`` hands over worker processes.
 
-Environments are split into contiguous blocks, one block per worker; each worker holds
-one PyBullet DIRECT client per environment and answers one message per step for its
-whole block (actions in, every result array out). With one worker the block runs in
-the calling process, with no pipe at all.
+Environments are split into contiguous blocks, one block per worker; each worker builds
+its block's copies with the backend's :class:`~lookahead_rh8d.episodes.PhysicsBuilder`
+(PyBullet clients, MuJoCo data) and answers one message per step for its whole block
+(actions in, every result array out). With one worker the block runs in the calling
+process, with no pipe at all. Both hand backends use this one class.
 
 Semantics (``lookahead_cli.contracts``): same-step autoreset; ``info`` holds
 ``final_state`` (the true next state of every row: the last state of the old episode
@@ -18,7 +19,6 @@ import os
 import time
 import traceback
 import weakref
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,9 +26,7 @@ import numpy as np
 from lookahead_cli.contracts import StepResult, VectorEnv
 
 from .actuation import build_task
-from .episodes import EnvBatch
-from .objects import ObjectAsset
-from .options import PyBulletOptions
+from .episodes import EnvBatch, PhysicsBuilder
 
 _INFO_KEYS = ("final_state", "success", "episode_return", "episode_length",
               "episode_successes")
@@ -41,16 +39,15 @@ def _spin_until_ready(conn: Any, seconds: float) -> None:
         os.sched_yield()
 
 
-def _worker(conn: Any, options_json: str, hand_urdf: str, asset: ObjectAsset,
-            env_ids: list[int]) -> None:
+def _worker(conn: Any, builder: PhysicsBuilder, env_ids: list[int]) -> None:
     """Worker loop: build the block, then answer (command, argument) messages."""
     import torch
 
     torch.set_num_threads(1)
     batch = None
     try:
-        options = PyBulletOptions.model_validate_json(options_json)
-        batch = EnvBatch(options, Path(hand_urdf), asset, env_ids)
+        options = builder.options
+        batch = EnvBatch(options, builder(len(env_ids)), env_ids)
         conn.send(("ok", batch.info()))
         spin = options.worker_spin_ms / 1e3
         while True:
@@ -85,13 +82,13 @@ def _worker(conn: Any, options_json: str, hand_urdf: str, asset: ObjectAsset,
 class _Remote:
     """A worker process and its end of the pipe."""
 
-    def __init__(self, ctx: Any, options: PyBulletOptions, hand_urdf: Path,
-                 asset: ObjectAsset, env_ids: list[int]) -> None:
+    def __init__(self, ctx: Any, builder: PhysicsBuilder, env_ids: list[int],
+                 label: str) -> None:
+        self.label = label
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(
-            target=_worker, args=(child, options.model_dump_json(), str(hand_urdf), asset,
-                                  env_ids),
-            daemon=True, name=f"lookahead-pybullet-{env_ids[0]}",
+            target=_worker, args=(child, builder, env_ids),
+            daemon=True, name=f"lookahead-{label.lower()}-{env_ids[0]}",
         )
         self.proc.start()
         child.close()
@@ -104,10 +101,10 @@ class _Remote:
             status, value = self.conn.recv()
         except EOFError:
             raise RuntimeError(
-                f"PyBullet worker {self.proc.name} died (exit code {self.proc.exitcode})"
+                f"{self.label} worker {self.proc.name} died (exit code {self.proc.exitcode})"
             ) from None
         if status != "ok":
-            raise RuntimeError(f"PyBullet worker {self.proc.name} failed:\n{value}")
+            raise RuntimeError(f"{self.label} worker {self.proc.name} failed:\n{value}")
         return value
 
 
@@ -136,26 +133,26 @@ def _result(out: dict[str, np.ndarray]) -> StepResult:
                       out["truncated"], info)
 
 
-class PyBulletVectorEnv(VectorEnv):
+class HandVectorEnv(VectorEnv):
     """``num_envs`` copies of the in-hand task over ``options.num_workers`` processes.
 
     Args:
-        options: simulator options.
+        builder: builds a block of copies in a backend (holds the options).
         num_envs: number of environments.
         seed: seed of the first :meth:`reset` when it is called without one.
-        hand_urdf: the hand's URDF.
-        asset: the cached object.
+        label: the backend's name in worker names and errors (``PyBullet``, ``MuJoCo``).
     """
 
-    def __init__(self, options: PyBulletOptions, num_envs: int, seed: int, hand_urdf: Path,
-                 asset: ObjectAsset) -> None:
+    def __init__(self, builder: PhysicsBuilder, num_envs: int, seed: int,
+                 label: str) -> None:
         if num_envs < 1:
             raise ValueError("num_envs must be at least 1")
+        options = builder.options
         self.options = options
         self.num_envs = int(num_envs)
         self.task = build_task(options)
         self.max_episode_steps = options.task.max_episode_steps
-        self.control_dt = options.timestep * options.substeps
+        self.control_dt = options.control_dt
         self._seed = int(seed)
         self._seeded = False
         workers = min(options.num_workers, self.num_envs)
@@ -171,10 +168,10 @@ class PyBulletVectorEnv(VectorEnv):
         self._in_flight: list[int] = []  # groups started and not yet waited, in order
         self._pending_local: tuple[int, np.ndarray] | None = None
         if workers == 1:
-            self._local = EnvBatch(options, hand_urdf, asset, self._blocks[0])
+            self._local = EnvBatch(options, builder(len(self._blocks[0])), self._blocks[0])
         else:
             ctx = mp.get_context(options.start_method)
-            self._remotes = [_Remote(ctx, options, hand_urdf, asset, b) for b in self._blocks]
+            self._remotes = [_Remote(ctx, builder, b, label) for b in self._blocks]
             self._finalizer = weakref.finalize(self, _shutdown, self._remotes)
             try:
                 for r in self._remotes:

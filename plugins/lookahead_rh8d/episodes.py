@@ -1,29 +1,74 @@
 """A batch of environments in one process, with the task's episode rules.
 
-:class:`EnvBatch` owns a few :class:`~lookahead_pybullet.hand.HandSim` clients and applies
-the in-hand task to them: it computes rewards with the task itself (one batched torch
-call per step), draws a new goal after each success, and resets an environment in the
-same step when its object falls or its time runs out. Each environment has its own
-random streams, seeded from ``(seed, global env index)``, so a trajectory does not
-depend on how environments are spread over workers.
+:class:`EnvBatch` holds the copies of one backend through the small
+:class:`HandPhysics` protocol that PyBullet and MuJoCo both implement, and applies the
+in-hand task to them: it computes rewards with the task itself (one batched torch call
+per step), draws a new goal after each success, and resets an environment in the same
+step when its object falls or its time runs out. Each environment has its own random
+streams, seeded from ``(seed, global env index)``, so a trajectory does not depend on
+how environments are spread over workers. Nothing here imports a simulator.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 
 from .actuation import build_task
-from .hand import HandSim
-from .objects import ObjectAsset
-from .options import PyBulletOptions
+from .options import HandOptions
 
 #: Keys of the arrays :meth:`EnvBatch.step` returns.
 STEP_KEYS = ("state", "goal", "reward", "terminated", "truncated", "final_state", "success",
              "episode_return", "episode_length", "episode_successes")
+
+
+class HandPhysics(Protocol):
+    """``count`` copies of the hand and its object in one backend, in this process.
+
+    Attributes:
+        lower: lower limits (rad) of the 17 actuated joints, in state order.
+        upper: their upper limits.
+        pos_local: indices (into the 17) of the position-controlled joints, in action order.
+        spawn: the object's resting position (m) on the level palm.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    pos_local: np.ndarray
+    spawn: np.ndarray
+
+    def step(self, rows: np.ndarray, action: np.ndarray, out: np.ndarray) -> None:
+        """One control step of copies ``rows`` (``action`` in ``[-1, 1]``, one row each):
+        set the motor targets, run the substeps, write each copy's physical state
+        (everything but ``prev_action``) into the matching row of ``out``."""
+
+    def reset(self, i: int, joint_pos: np.ndarray, obj_pos: np.ndarray,
+              obj_quat: np.ndarray) -> None:
+        """Copy ``i``: joints at rest at ``joint_pos`` (motors holding them), the object
+        at rest at ``obj_pos`` with orientation ``obj_quat`` ``(x, y, z, w)``."""
+
+    def read(self, i: int, out: np.ndarray) -> None:
+        """Copy ``i``'s physical state into ``out`` (one state row)."""
+
+    def lowest_point(self, quat: np.ndarray) -> float:
+        """How far below its centre the object reaches in orientation ``quat``."""
+
+    def render(self, i: int, width: int, height: int, goal: np.ndarray) -> np.ndarray:
+        """An RGB frame ``[height, width, 3]`` of copy ``i`` with ``goal`` shown."""
+
+    def close(self) -> None:
+        """Free the copies."""
+
+
+class PhysicsBuilder(Protocol):
+    """Builds a backend's :class:`HandPhysics` (picklable: workers call it)."""
+
+    options: HandOptions
+
+    def __call__(self, count: int) -> HandPhysics:
+        """``count`` copies."""
 
 
 class EnvBatch:
@@ -31,21 +76,20 @@ class EnvBatch:
 
     Args:
         options: simulator options.
-        hand_urdf: the hand's URDF.
-        asset: the cached object.
+        physics: the copies, one per environment of ``env_ids``.
         env_ids: global indices of the environments held here (they seed the streams).
         autoreset: reset an environment in the step that ends its episode (vector-env
             style); ``False`` leaves it to the caller (single gymnasium env).
     """
 
-    def __init__(self, options: PyBulletOptions, hand_urdf: Path, asset: ObjectAsset,
-                 env_ids: list[int], autoreset: bool = True) -> None:
+    def __init__(self, options: HandOptions, physics: HandPhysics, env_ids: list[int],
+                 autoreset: bool = True) -> None:
         self.options = options
         self.task = build_task(options)
         self.env_ids = list(env_ids)
         self.autoreset = autoreset
-        self.sims = [HandSim(options, hand_urdf, asset) for _ in self.env_ids]
-        k = len(self.sims)
+        self.physics = physics
+        k = len(self.env_ids)
         layout = self.task.layout
         self.prev = layout.slice("prev_action")
         self.state = np.zeros((k, layout.size), dtype=np.float32)
@@ -53,11 +97,9 @@ class EnvBatch:
         self.ep_return = np.zeros(k, dtype=np.float64)
         self.ep_length = np.zeros(k, dtype=np.int64)
         self.ep_successes = np.zeros(k, dtype=np.int64)
-        sim = self.sims[0]
-        self.lower, self.upper = sim.lower, sim.upper
-        self.pos_local = np.asarray(sim.pos_local)
-        self.asset = asset
-        self.spawn = sim.spawn
+        self.lower, self.upper = physics.lower, physics.upper
+        self.pos_local = np.asarray(physics.pos_local)
+        self.spawn = physics.spawn
         self.max_steps = options.task.max_episode_steps
         self._np: list[np.random.Generator] = []
         self._torch: list[torch.Generator] = []
@@ -91,11 +133,11 @@ class EnvBatch:
         # IsaacGymEnvs: default + noise * (u * (upper - lower) + lower - default), default 0.
         q[self.pos_local] = o.reset_joint_noise * (u * (hi - lo) + lo)
         xy = rng.uniform(-1.0, 1.0, 2) * o.reset_position_noise
-        sim = self.sims[i]
-        height = sim.lowest_point(orientation) + o.drop_height
+        physics = self.physics
+        height = physics.lowest_point(orientation) + o.drop_height
         pos = np.array([self.spawn[0] + xy[0], self.spawn[1] + xy[1], height])
-        sim.reset(q, pos, orientation)
-        sim.read(self.state[i])
+        physics.reset(i, q, pos, orientation)
+        physics.read(i, self.state[i])
         prev = -np.ones(self.task.action_size, dtype=np.float32)
         prev[: len(self.pos_local)] = 2.0 * (q[self.pos_local] - lo) / (hi - lo) - 1.0
         self.state[i, self.prev] = prev
@@ -108,7 +150,7 @@ class EnvBatch:
         """Reset every environment (reseeding first when ``seed`` is given)."""
         if seed is not None:
             self.seed(seed)
-        for i in range(len(self.sims)):
+        for i in range(len(self.env_ids)):
             self.reset_one(i)
         return self.state.copy(), self.goal.copy()
 
@@ -116,14 +158,11 @@ class EnvBatch:
              ) -> dict[str, np.ndarray]:
         """One control step of environments ``rows`` (default: all, in order); the arrays
         of :data:`STEP_KEYS` hold those rows only, in that order."""
-        idx = np.arange(len(self.sims)) if rows is None else np.asarray(rows, dtype=np.int64)
+        idx = (np.arange(len(self.env_ids)) if rows is None
+               else np.asarray(rows, dtype=np.int64))
         a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
         nxt = np.empty((len(idx), self.state.shape[1]), dtype=self.state.dtype)
-        for j, i in enumerate(idx):
-            sim = self.sims[i]
-            sim.apply(a[j])
-            sim.simulate()
-            sim.read(nxt[j])
+        self.physics.step(idx, a, nxt)
         nxt[:, self.prev] = a
         task = self.task
         with torch.no_grad():
@@ -162,14 +201,12 @@ class EnvBatch:
 
     def render(self, i: int, width: int, height: int) -> np.ndarray:
         """RGB frame of environment ``i`` with its goal shown beside the hand."""
-        return self.sims[i].render(width, height, self.goal[i].astype(np.float64))
+        return self.physics.render(i, width, height, self.goal[i].astype(np.float64))
 
     def info(self) -> dict[str, Any]:
         """Sizes a caller needs before the first step."""
         return {"state_size": self.task.layout.size, "action_size": self.task.action_size}
 
     def close(self) -> None:
-        """Disconnect every client."""
-        for sim in self.sims:
-            sim.close()
-        self.sims = []
+        """Free the copies."""
+        self.physics.close()
