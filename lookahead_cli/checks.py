@@ -4,17 +4,41 @@ A plugin that returns arrays of the wrong shape must fail with one line that nam
 plugin, not with a broadcasting error three calls later. The core wraps what plugins
 build with these checks (:func:`checked_env`, :func:`checked_policy`,
 :func:`checked_dynamics`).
+
+A wrapper offers its contract and nothing more, plus each optional capability of
+:mod:`.contracts` that the wrapped object has: :func:`checked_env` and the others build
+the wrapper from its base class and one forwarding mixin per capability found (with
+``isinstance``), so that ``isinstance(wrapper, Capability)`` answers as the plugin's own
+object would and an undeclared attribute is an ``AttributeError``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import functools
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
-from .contracts import DynamicsModel, Policy, StepResult, VectorEnv
+from .contracts import (
+    CurriculumEnv,
+    Discounted,
+    DynamicsModel,
+    OnDevice,
+    ParameterCount,
+    PluginFactory,
+    Policy,
+    StepResult,
+    TrainingOutcome,
+    VectorEnv,
+    WorkerProcesses,
+)
 from .errors import UserError
+
+if TYPE_CHECKING:
+    from .task.curriculum import GoalCurriculumOptions
 
 
 def check_shape(label: str, what: str, value: Any, shape: tuple[int, ...]) -> None:
@@ -50,8 +74,9 @@ class CheckedEnv(VectorEnv):
         check_shape("the caller", "an action", action, (self.num_envs, self.task.action_size))
         res = self.inner.step(action)
         self._check_state_goal(res.state, res.goal, "step()")
-        for name in ("reward", "terminated", "truncated"):
-            check_shape(self.label, f"step() {name}", getattr(res, name), (self.num_envs,))
+        for name, value in (("reward", res.reward), ("terminated", res.terminated),
+                            ("truncated", res.truncated)):
+            check_shape(self.label, f"step() {name}", value, (self.num_envs,))
         return res
 
     def row_groups(self, parts: int) -> list[np.ndarray]:
@@ -75,8 +100,9 @@ class CheckedEnv(VectorEnv):
         n = self._group_sizes[group]
         check_shape(self.label, "step_wait() state", res.state, (n, self.task.layout.size))
         check_shape(self.label, "step_wait() goal", res.goal, (n, self.task.goal_size))
-        for name in ("reward", "terminated", "truncated"):
-            check_shape(self.label, f"step_wait() {name}", getattr(res, name), (n,))
+        for name, value in (("reward", res.reward), ("terminated", res.terminated),
+                            ("truncated", res.truncated)):
+            check_shape(self.label, f"step_wait() {name}", value, (n,))
         return res
 
     def render(self, index: int = 0, width: int = 320, height: int = 240) -> np.ndarray:
@@ -85,19 +111,117 @@ class CheckedEnv(VectorEnv):
     def close(self) -> None:
         self.inner.close()
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
+
+# ------------------------------------------------------------------ capability forwarding
+
+
+class _ForwardCurriculum:
+    """Forwards :class:`~.contracts.CurriculumEnv` to ``inner``."""
+
+    inner: Any
+
+    def set_curriculum(self, options: GoalCurriculumOptions) -> None:
+        self.inner.set_curriculum(options)
+
+    def curriculum_state(self) -> dict[str, Any]:
+        return self.inner.curriculum_state()
+
+    def load_curriculum_state(self, state: dict[str, Any]) -> None:
+        self.inner.load_curriculum_state(state)
+
+    def curriculum_metrics(self) -> dict[str, float]:
+        return self.inner.curriculum_metrics()
+
+
+class _ForwardWorkers:
+    """Forwards :class:`~.contracts.WorkerProcesses` to ``inner``."""
+
+    inner: Any
+
+    @property
+    def worker_pids(self) -> list[int]:
+        return self.inner.worker_pids
+
+
+class _ForwardOutcome:
+    """Forwards :class:`~.contracts.TrainingOutcome` to ``inner``."""
+
+    inner: Any
+
+    @property
+    def status(self) -> str | None:
+        return self.inner.status
+
+    @property
+    def trained_steps(self) -> int:
+        return self.inner.trained_steps
+
+
+class _ForwardGamma:
+    """Forwards :class:`~.contracts.Discounted` to ``inner``."""
+
+    inner: Any
+
+    @property
+    def gamma(self) -> float:
+        return self.inner.gamma
+
+
+class _ForwardDevice:
+    """Forwards :class:`~.contracts.OnDevice` to ``inner``."""
+
+    inner: Any
+
+    @property
+    def device(self) -> torch.device:
+        return self.inner.device
+
+
+class _ForwardParameters:
+    """Forwards :class:`~.contracts.ParameterCount` to ``inner``."""
+
+    inner: Any
+
+    def num_parameters(self) -> int:
+        return self.inner.num_parameters()
+
+
+#: The optional capabilities each wrapper forwards, with the mixin that forwards each.
+_FORWARDS: dict[str, tuple[tuple[type, type], ...]] = {
+    "CheckedEnv": ((CurriculumEnv, _ForwardCurriculum), (WorkerProcesses, _ForwardWorkers)),
+    "CheckedPolicy": ((TrainingOutcome, _ForwardOutcome), (Discounted, _ForwardGamma),
+                      (OnDevice, _ForwardDevice), (ParameterCount, _ForwardParameters)),
+    "CheckedDynamics": ((OnDevice, _ForwardDevice), (ParameterCount, _ForwardParameters)),
+}
+
+
+@functools.cache
+def _wrapper_class(base: type, mixins: tuple[type, ...]) -> type:
+    """``base`` with ``mixins`` (one class per combination, importable by name so that
+    a wrapper pickles)."""
+    if not mixins:
+        return base
+    name = base.__name__ + "".join(m.__name__.replace("_Forward", "_") for m in mixins)
+    cls = type(name, (*mixins, base), {"__module__": __name__, "__qualname__": name})
+    setattr(sys.modules[__name__], name, cls)
+    return cls
+
+
+def _wrap(base: type, inner: Any, label: str) -> Any:
+    mixins = tuple(mixin for proto, mixin in _FORWARDS[base.__name__]
+                   if isinstance(inner, proto))
+    return _wrapper_class(base, mixins)(inner, label)
 
 
 def checked_env(env: VectorEnv, label: str) -> VectorEnv:
     """Wrap ``env`` so that wrongly shaped results fail with a line naming ``label``."""
-    return env if isinstance(env, CheckedEnv) else CheckedEnv(env, label)
+    return env if isinstance(env, CheckedEnv) else _wrap(CheckedEnv, env, label)
 
 
-def label_of(factory: Any) -> str:
+def label_of(factory: PluginFactory) -> str:
     """How errors name a plugin: its entry point and distribution when the registry
     loaded it, else its class."""
-    return getattr(factory, "plugin_label", None) or f"plugin {type(factory).__name__}"
+    return factory.plugin_label or f"plugin {type(factory).__name__}"
 
 
 def make_env(factory: Any, options: Any, num_envs: int, seed: int) -> VectorEnv:
@@ -122,21 +246,22 @@ class CheckedPolicy(Policy):
     def distribution_and_value(self, obs: torch.Tensor) -> tuple[Any, torch.Tensor]:
         dist, value = self.inner.distribution_and_value(obs)
         check_shape(self.label, "distribution_and_value() value", value, (obs.shape[0],))
-        mean = getattr(dist, "mean", None)
+        try:
+            mean = dist.mean
+        except NotImplementedError:  # a distribution without a closed-form mean
+            mean = None
         if mean is not None:
             check_shape(self.label, "distribution_and_value() mean", mean,
                         (obs.shape[0], self.action_size))
         return dist, value
 
-    def save(self, directory: Any) -> None:
+    def save(self, directory: Path) -> None:
         self.inner.save(directory)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
 
 
 def checked_policy(policy: Policy, label: str) -> Policy:
-    return policy if isinstance(policy, CheckedPolicy) else CheckedPolicy(policy, label)
+    """Wrap ``policy`` so that wrongly shaped outputs fail with a line naming ``label``."""
+    return policy if isinstance(policy, CheckedPolicy) else _wrap(CheckedPolicy, policy, label)
 
 
 class CheckedDynamics(DynamicsModel):
@@ -153,12 +278,11 @@ class CheckedDynamics(DynamicsModel):
         check_shape(self.label, "predict() next states", out, tuple(state.shape))
         return out
 
-    def save(self, directory: Any) -> None:
+    def save(self, directory: Path) -> None:
         self.inner.save(directory)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
 
 
 def checked_dynamics(model: DynamicsModel, label: str) -> DynamicsModel:
-    return model if isinstance(model, CheckedDynamics) else CheckedDynamics(model, label)
+    """Wrap ``model`` so that wrongly shaped predictions fail with a line naming ``label``."""
+    return model if isinstance(model, CheckedDynamics) \
+        else _wrap(CheckedDynamics, model, label)

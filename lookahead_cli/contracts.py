@@ -5,6 +5,12 @@ named by a Python entry point in one of the groups in :data:`GROUPS`. The core t
 plugins only through the abstract classes below, so that a third party can add one by
 installing a package.
 
+What the core reads from a plugin object is declared here: the abstract classes hold
+what every plugin provides; the ``@runtime_checkable`` protocols (optional capabilities:
+:class:`CurriculumEnv` and those under *capabilities* below) hold what some provide. The
+core asks for one with ``isinstance``, never with ``getattr``; the checking wrappers of
+:mod:`lookahead_cli.checks` offer exactly the capabilities of the object they wrap.
+
 Conventions shared by every contract:
 
 * Arrays crossing a process boundary (simulator results) are ``numpy.float32``;
@@ -18,13 +24,18 @@ Conventions shared by every contract:
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 import torch
 from pydantic import BaseModel
+
+if TYPE_CHECKING:
+    from .data.reader import DatasetSplits
+    from .task.curriculum import GoalCurriculumOptions
 
 #: Version of the plugin API. A plugin declares the version it was built for in its
 #: factory's ``api_version``; the core refuses a plugin whose major version differs.
@@ -194,6 +205,8 @@ class VectorEnv(abc.ABC):
     task: Task
     max_episode_steps: int
     control_dt: float
+    #: The action of the default :meth:`step_async`'s step in flight (``None``: none).
+    _default_pending: np.ndarray | None = None
 
     @property
     def layout(self) -> StateLayout:
@@ -224,21 +237,21 @@ class VectorEnv(abc.ABC):
 
         Each call replaces the groups of the one before; no step may be in flight.
         """
-        self._default_pending: np.ndarray | None = None
+        self._default_pending = None
         return [np.arange(self.num_envs)]
 
     def step_async(self, group: int, action: np.ndarray) -> None:
         """Start one control step of the rows of ``group`` (``action``:
         ``[len(rows), action_size]``, in the group's row order). At most one step per
         group is in flight, and groups are waited in the order they were started."""
-        if group != 0 or getattr(self, "_default_pending", None) is not None:
+        if group != 0 or self._default_pending is not None:
             raise RuntimeError("this environment steps one group (0), one step at a time")
         self._default_pending = np.asarray(action)
 
     def step_wait(self, group: int) -> StepResult:
         """Finish the step :meth:`step_async` started for ``group``; the result holds
         that group's rows only, in its row order (same semantics as :meth:`step`)."""
-        action = getattr(self, "_default_pending", None)
+        action = self._default_pending
         if group != 0 or action is None:
             raise RuntimeError(f"no step in flight for group {group}")
         self._default_pending = None
@@ -261,6 +274,36 @@ class VectorEnv(abc.ABC):
 # --------------------------------------------------------------------------- plugins
 
 
+@runtime_checkable
+class CurriculumEnv(Protocol):
+    """Optional capability of a :class:`VectorEnv` whose task difficulty follows a
+    curriculum (the in-hand goal curriculum, :mod:`lookahead_cli.task.curriculum`).
+
+    The curriculum is a training setting (``train-policy``'s ``curriculum``), not part
+    of the task: evaluation, collection and planning see the task's own goals. The
+    training stage starts it with :meth:`set_curriculum` before the first reset; a
+    trainer that finds the capability (``isinstance(env, CurriculumEnv)``) logs
+    :meth:`curriculum_metrics` with its other metrics and keeps :meth:`curriculum_state`
+    in its checkpoints, so that a resumed run continues the curriculum where it stood.
+    """
+
+    def set_curriculum(self, options: GoalCurriculumOptions) -> None:
+        """Draw goals by a curriculum from now on (before the first reset)."""
+        ...
+
+    def curriculum_state(self) -> dict[str, Any]:
+        """JSON-friendly progress of the curriculum (``{}`` when none is in use)."""
+        ...
+
+    def load_curriculum_state(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`curriculum_state`'s output (ignores ``{}``)."""
+        ...
+
+    def curriculum_metrics(self) -> dict[str, float]:
+        """Numbers to log now (``{}`` when no curriculum is in use)."""
+        ...
+
+
 class PluginFactory(abc.ABC):
     """Base of every plugin factory (the object an entry point names).
 
@@ -269,11 +312,15 @@ class PluginFactory(abc.ABC):
             ``description`` so that ``lookahead plugins NAME`` can show it.
         summary: one line for the plugin table.
         api_version: the plugin API version this plugin was built for.
+        plugin_label: how errors name the plugin (entry point and distribution), set
+            by :func:`lookahead_cli.registry.load`; ``None`` for a factory built
+            directly.
     """
 
     Options: ClassVar[type[BaseModel]]
     summary: ClassVar[str] = ""
     api_version: ClassVar[str] = API_VERSION
+    plugin_label: str | None = None
 
 
 class SimulatorPlugin(PluginFactory):
@@ -321,6 +368,14 @@ class Policy(abc.ABC):
         """Write weights (safetensors) and metadata (JSON) into ``directory``."""
 
 
+class TransitionSink(Protocol):
+    """Receives one step of real transitions of every copy (``numpy`` arrays)."""
+
+    def __call__(self, state: np.ndarray, action: np.ndarray, next_state: np.ndarray,
+                 goal: np.ndarray, reward: np.ndarray, terminated: np.ndarray,
+                 truncated: np.ndarray) -> None: ...
+
+
 @dataclass
 class TrainContext:
     """What the core hands a policy plugin's trainer.
@@ -344,9 +399,9 @@ class TrainContext:
     device: torch.device
     seed: int
     resume_from: Path | None
-    log: Any
-    should_stop: Any
-    transition_sink: Any = None
+    log: Callable[[int, Mapping[str, Any]], None]
+    should_stop: Callable[[], bool]
+    transition_sink: TransitionSink | None = None
 
 
 class PolicyPlugin(PluginFactory):
@@ -391,8 +446,11 @@ class DynamicsPlugin(PluginFactory):
         """A new, untrained model."""
 
     @abc.abstractmethod
-    def fit(self, model: DynamicsModel, data: Any, options: BaseModel, ctx: Any) -> dict[str, Any]:
-        """Fit ``model`` on ``data`` (a dataset split); returns a summary of the fit."""
+    def fit(self, model: DynamicsModel, data: DatasetSplits, options: BaseModel,
+            ctx: TrainContext) -> dict[str, Any]:
+        """Fit ``model`` on ``data`` (the dataset's train/validation/test splits);
+        ``ctx.total_steps`` is the epoch budget (0 when the options declare none, see
+        :class:`EpochBudget`). Returns a JSON-friendly summary of the fit."""
 
     @abc.abstractmethod
     def load(self, directory: Path, device: torch.device) -> DynamicsModel:
@@ -424,3 +482,89 @@ class PlannerPlugin(PluginFactory):
         seed: int,
     ) -> Planner:
         """A planner for this task."""
+
+
+# --------------------------------------------------------------------------- capabilities
+#
+# What some plugin objects offer beyond their contract. The core checks for one with
+# ``isinstance`` and works without it.
+
+
+@runtime_checkable
+class TrainingOutcome(Protocol):
+    """A policy :meth:`PolicyPlugin.train` returned that says how training ended.
+
+    Attributes:
+        status: ``"finished"`` (the step budget was reached) or ``"stopped"`` (Ctrl-C
+            or SIGTERM); ``None`` for a policy that was loaded, not trained.
+        trained_steps: environment steps, over all copies, the policy was trained for.
+
+    Without it the core reports ``"finished"`` and the last step its log received.
+    """
+
+    status: str | None
+    trained_steps: int
+
+
+@runtime_checkable
+class Discounted(Protocol):
+    """A policy whose value function was trained with a discount (or a planner that
+    discounts imagined rewards); the planner uses a policy's as its default ``gamma``."""
+
+    @property
+    def gamma(self) -> float:
+        """The discount factor in ``[0, 1]``."""
+        ...
+
+
+@runtime_checkable
+class OnDevice(Protocol):
+    """A policy or dynamics model that says where its tensors live (inputs are moved
+    there); without it the core feeds it CPU tensors."""
+
+    @property
+    def device(self) -> torch.device:
+        """The torch device of its parameters."""
+        ...
+
+
+@runtime_checkable
+class ParameterCount(Protocol):
+    """A policy or dynamics model that can count its trainable parameters (benchmarks
+    report it beside the timings)."""
+
+    def num_parameters(self) -> int:
+        """The number of scalar parameters."""
+        ...
+
+
+@runtime_checkable
+class WorkerProcesses(Protocol):
+    """A vectorized environment that steps its copies in worker processes; benchmarks
+    read their CPU time."""
+
+    @property
+    def worker_pids(self) -> list[int]:
+        """Process ids of the live workers (empty when it steps in-process)."""
+        ...
+
+
+@runtime_checkable
+class RawStepRate(Protocol):
+    """A simulator plugin that can time a plain simulator loop without the environment
+    around it (``benchmark sim``'s baseline)."""
+
+    def raw_steps_per_s(self, options: BaseModel, num_envs: int, actions: np.ndarray,
+                        clock: Callable[[], float] | None = None) -> float:
+        """Control steps per second over ``num_envs`` copies replaying ``actions``
+        ``[steps, num_envs, action_size]``, timed by ``clock`` (default
+        ``time.perf_counter``)."""
+        ...
+
+
+@runtime_checkable
+class EpochBudget(Protocol):
+    """Dynamics-plugin options that bound a fit by a number of passes over the data."""
+
+    max_epochs: int
+

@@ -10,7 +10,6 @@ import functools
 import sys
 from dataclasses import dataclass
 from importlib import metadata
-from typing import Any
 
 from .contracts import API_VERSION, GROUPS, PluginFactory
 from .errors import UserError
@@ -26,6 +25,7 @@ class PluginEntry:
         target: ``module:attribute`` the entry point names.
         distribution: the distribution that registers it.
         version: that distribution's version.
+        entry_point: the entry point itself (``None`` for an entry made by hand).
     """
 
     kind: str
@@ -33,7 +33,7 @@ class PluginEntry:
     target: str
     distribution: str
     version: str
-    entry_point: Any
+    entry_point: metadata.EntryPoint | None
 
     @property
     def group(self) -> str:
@@ -128,6 +128,8 @@ def load(kind: str, name: str) -> PluginFactory:
             plugin API major version that differs from the core's.
     """
     entry = find(kind, name)
+    if entry.entry_point is None:
+        raise UserError(f"{entry.label} has no entry point to load {entry.target} from")
     try:
         obj = entry.entry_point.load()
     except Exception as exc:  # noqa: BLE001 - any import failure becomes one line
@@ -153,7 +155,7 @@ def load(kind: str, name: str) -> PluginFactory:
             f"{entry.label}: {entry.target} is not a {base.__name__} "
             f"(got {type(factory).__name__})"
         )
-    check_api_version(entry, getattr(factory, "api_version", "?"))
+    check_api_version(entry, factory.api_version)
     factory.plugin_label = entry.label  # names the plugin in boundary errors
     return factory
 
@@ -168,4 +170,4 @@ def describe(entry: PluginEntry) -> tuple[str, str]:
         factory = load(entry.kind, entry.name)
     except UserError as exc:
         return "", f"error: {exc}"
-    return str(getattr(factory, "summary", "") or ""), "ok"
+    return factory.summary or "", "ok"

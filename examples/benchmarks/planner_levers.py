@@ -85,7 +85,7 @@ def main() -> None:
         plan = planner(task, prun.policy, drun.model, n, h, mode)
         eager = time_ms(lambda p=plan: p.plan(state, goal), args.min_time_s)
         started = time.perf_counter()
-        plan._rollouts = torch.compile(plan._rollouts)  # the whole imagined rollout
+        plan.rollout._evaluate = torch.compile(plan.rollout._evaluate)  # the whole rollout
         plan.plan(state, goal)
         plan.plan(state, goal)
         compile_s = time.perf_counter() - started

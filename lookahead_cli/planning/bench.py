@@ -22,7 +22,7 @@ import torch
 from torch import nn
 from torch.utils._python_dispatch import TorchDispatchMode
 
-from ..contracts import DynamicsModel, Policy, StateLayout
+from ..contracts import DynamicsModel, ParameterCount, Policy, StateLayout
 from ..nn.normalizer import RunningNormalizer
 
 _MATMULS = {
@@ -191,9 +191,11 @@ class StandInDynamics(DynamicsModel, nn.Module):
         raise NotImplementedError("the stand-in model is for benchmarks only")
 
 
-def parameter_count(obj: Any) -> int | None:
-    """Parameters of a policy or model that is (or holds) an ``nn.Module``."""
-    for candidate in (obj, getattr(obj, "model", None), getattr(obj, "net", None)):
-        if isinstance(candidate, nn.Module):
-            return sum(p.numel() for p in candidate.parameters())
+def parameter_count(obj: object) -> int | None:
+    """Parameters of a policy or model that counts them (``ParameterCount``) or is an
+    ``nn.Module``; ``None`` for one that does neither."""
+    if isinstance(obj, ParameterCount):
+        return int(obj.num_parameters())
+    if isinstance(obj, nn.Module):
+        return sum(p.numel() for p in obj.parameters())
     return None

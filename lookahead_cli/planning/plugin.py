@@ -8,7 +8,7 @@ import torch
 from pydantic import BaseModel, Field, ValidationError, ValidationInfo, field_validator
 
 from ..config import Options, format_validation_error
-from ..contracts import DynamicsModel, PlannerPlugin, Policy, Task
+from ..contracts import Discounted, DynamicsModel, PlannerPlugin, Policy, Task
 from ..errors import UserError
 from .lookahead import LookaheadPlanner
 
@@ -28,7 +28,7 @@ class LookaheadOptions(Options):
     gamma: float | None = Field(
         None, ge=0.0, le=1.0,
         description="Discount of imagined rewards and of the bootstrap value. Default: the "
-        "policy's own discount when it has one (attribute `gamma`), else 0.99, PPO's gamma "
+        "policy's own discount when it declares one (a `gamma` property), else 0.99, PPO's gamma "
         "in IsaacGymEnvs (the value function was trained with it).",
     )
     bootstrap: Literal["after_horizon", "last_step"] = Field(
@@ -57,17 +57,15 @@ def check_compatible(task: Task, policy: Policy, dynamics: DynamicsModel) -> Non
     Raises:
         UserError: an observation, action or state size that differs.
     """
-    p_obs = getattr(policy, "obs_size", task.obs_size)
-    p_act = getattr(policy, "action_size", task.action_size)
+    p_obs, p_act = policy.obs_size, policy.action_size
     if p_obs != task.obs_size or p_act != task.action_size:
         raise UserError(
             f"the policy takes observations of {p_obs} and gives actions of {p_act}, but "
             f"the task has observations of {task.obs_size} and actions of "
             f"{task.action_size}: was it trained for another object or actuation?"
         )
-    layout = getattr(dynamics, "layout", None)
-    d_act = getattr(dynamics, "action_size", task.action_size)
-    if layout is not None and layout.size != task.layout.size:
+    layout, d_act = dynamics.layout, dynamics.action_size
+    if layout.size != task.layout.size:
         raise UserError(
             f"the dynamics model predicts states of {layout.size} ({layout.describe()}), "
             f"but the task's state has {task.layout.size} ({task.layout.describe()})"
@@ -80,14 +78,12 @@ def check_compatible(task: Task, policy: Policy, dynamics: DynamicsModel) -> Non
 
 
 def resolve_gamma(options: LookaheadOptions, policy: Policy) -> float:
-    """The discount: the option, else the policy's ``gamma`` (or ``options.gamma``, as the
-    ``ppo`` plugin's policy holds it), else :data:`PPO_GAMMA`."""
+    """The discount: the option, else the policy's own (a
+    :class:`~lookahead_cli.contracts.Discounted` policy), else :data:`PPO_GAMMA`."""
     if options.gamma is not None:
         return float(options.gamma)
-    for holder in (policy, getattr(policy, "options", None)):
-        gamma = getattr(holder, "gamma", None)
-        if isinstance(gamma, int | float) and not isinstance(gamma, bool):
-            return float(gamma)
+    if isinstance(policy, Discounted):
+        return float(policy.gamma)
     return PPO_GAMMA
 
 

@@ -16,7 +16,9 @@ from .runner import OnPolicyRunner
 
 
 class PPOPolicy(Policy):
-    """A PPO actor-critic ready to act and to be planned with.
+    """A PPO actor-critic ready to act and to be planned with (with the optional
+    capabilities ``TrainingOutcome``, ``Discounted``, ``OnDevice`` and ``ParameterCount``
+    of :mod:`lookahead_cli.contracts`).
 
     Args:
         model: the actor-critic (with its normalisers).
@@ -36,6 +38,15 @@ class PPOPolicy(Policy):
     @property
     def device(self) -> torch.device:
         return self.model.reward_scale.device
+
+    @property
+    def gamma(self) -> float:
+        """The discount the value function was trained with (the planner's default)."""
+        return float(self.options.gamma)
+
+    def num_parameters(self) -> int:
+        """Scalars in the actor-critic (benchmarks report it)."""
+        return sum(p.numel() for p in self.model.parameters())
 
     def _forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         if obs.ndim != 2 or obs.shape[-1] != self.obs_size:

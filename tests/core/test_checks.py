@@ -176,3 +176,56 @@ def test_row_groups_that_do_not_split_the_rows_are_a_plugin_error():
     env = checked_env(OverlappingGroupsEnv(), "plugin overlap")
     with pytest.raises(UserError, match="plugin overlap returned row_groups\\(2\\)"):
         env.row_groups(2)
+
+
+class WorkerEnv(GoodEnv):
+    """An environment with one optional capability (worker processes) and an attribute
+    no contract declares."""
+
+    undeclared = "private"
+
+    @property
+    def worker_pids(self):
+        return [101, 102]
+
+
+def test_wrappers_offer_exactly_the_capabilities_of_what_they_wrap():
+    import pickle
+
+    from lookahead_cli.checks import checked_policy
+    from lookahead_cli.contracts import (
+        CurriculumEnv,
+        Discounted,
+        OnDevice,
+        Policy,
+        TrainingOutcome,
+        WorkerProcesses,
+    )
+
+    env = checked_env(WorkerEnv(), "plugin workers")
+    assert isinstance(env, WorkerProcesses) and env.worker_pids == [101, 102]
+    assert not isinstance(env, CurriculumEnv)
+    with pytest.raises(AttributeError):
+        _ = env.undeclared  # nothing undeclared is forwarded
+    plain = checked_env(GoodEnv(), "plugin good")
+    assert not isinstance(plain, WorkerProcesses)
+    assert type(pickle.loads(pickle.dumps(env))) is type(env)
+
+    class Pol(Policy):
+        obs_size, action_size = 6, 2
+        status, trained_steps, gamma = "stopped", 64, 0.9
+
+        def act(self, obs, deterministic=False):
+            return torch.zeros(obs.shape[0], 2)
+
+        def distribution_and_value(self, obs):
+            dist = torch.distributions.Normal(torch.zeros(obs.shape[0], 2), 1.0)
+            return dist, torch.zeros(obs.shape[0])
+
+        def save(self, directory):
+            pass
+
+    policy = checked_policy(Pol(), "plugin pol")
+    assert isinstance(policy, TrainingOutcome) and isinstance(policy, Discounted)
+    assert (policy.status, policy.trained_steps, policy.gamma) == ("stopped", 64, 0.9)
+    assert not isinstance(policy, OnDevice)

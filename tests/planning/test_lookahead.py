@@ -7,8 +7,9 @@ import torch
 from planning_fakes import STEP, GaussianPolicy, PointDynamics, PointTask
 
 from lookahead_cli.errors import UserError
-from lookahead_cli.planning.lookahead import LookaheadPlanner, sample_actions
+from lookahead_cli.planning.lookahead import LookaheadPlanner
 from lookahead_cli.planning.plugin import LookaheadOptions, LookaheadPlannerPlugin
+from lookahead_cli.planning.rollout import sample_actions
 
 
 def make(policy=None, dynamics=None, **kw) -> LookaheadPlanner:

@@ -1,0 +1,132 @@
+"""The planner split: the imagined-rollout evaluator and the elite selection rule."""
+
+from __future__ import annotations
+
+import contextlib
+
+import pytest
+import torch
+from planning_fakes import GaussianPolicy, PointDynamics, PointTask
+
+from lookahead_cli.planning.lookahead import LookaheadPlanner
+from lookahead_cli.planning.rollout import ImaginedRollout, sample_actions
+from lookahead_cli.planning.selection import elite_mean
+
+
+def fused_plan(task, policy, dynamics, state, goal, *, horizon, n, elites, gamma, bootstrap,
+               autocast, generator):
+    """The planner as one function, as it was written before the split (the oracle)."""
+    bf16 = autocast == "bf16"
+    scope = torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
+
+    def fp32():
+        return torch.autocast("cpu", enabled=False) if bf16 else contextlib.nullcontext()
+
+    with torch.no_grad(), scope:
+        batch = state.shape[0]
+        with fp32():
+            obs = task.observe(state, goal)
+        dist, value = policy.distribution_and_value(obs)
+        s, g = state.repeat_interleave(n, dim=0), goal.repeat_interleave(n, dim=0)
+        returns = torch.zeros(batch * n)
+        discount, first, boot = 1.0, None, None
+        for h in range(horizon):
+            if h > 0:
+                with fp32():
+                    obs = task.observe(s, g)
+                dist, value = policy.distribution_and_value(obs)
+            if h == horizon - 1 and bootstrap == "last_step":
+                boot = value.float().reshape(-1)
+                if h == 0:
+                    boot = boot.repeat_interleave(n)
+            with fp32():
+                action = sample_actions(dist, generator, n if h == 0 else 1).clamp_(-1.0, 1.0)
+            s_next = dynamics.predict(s, action).float()
+            with fp32():
+                returns += discount * task.reward(s, action, s_next, g).float().reshape(-1)
+            discount *= gamma
+            first = action if first is None else first
+            s = s_next
+        if boot is None:
+            with fp32():
+                obs = task.observe(s, g)
+            boot = policy.distribution_and_value(obs)[1].float().reshape(-1)
+        returns = torch.nan_to_num(returns + discount * boot, nan=-torch.inf).view(batch, n)
+    first = first.view(batch, n, -1)
+    idx = torch.topk(returns, elites, dim=1, sorted=True).indices
+    picked = torch.gather(first, 1, idx.unsqueeze(-1).expand(-1, -1, first.shape[-1]))
+    return picked.mean(dim=1), returns, first, idx
+
+
+def inputs(batch: int = 3):
+    gen = torch.Generator().manual_seed(4)
+    state = torch.randn(batch, 4, generator=gen) * 0.5
+    goal = torch.randn(batch, 2, generator=gen) * 0.5
+    return state, goal
+
+
+@pytest.mark.parametrize("autocast", ["none", "bf16"])
+@pytest.mark.parametrize("bootstrap", ["after_horizon", "last_step"])
+@pytest.mark.parametrize("horizon", [1, 2, 3])
+def test_split_planner_is_bit_identical_to_the_fused_one(horizon, bootstrap, autocast):
+    task, dynamics = PointTask(2), PointDynamics(2)
+    policy = GaussianPolicy(2, gain=0.4, std=0.7, value_weight=2.0, value_bias=0.5)
+    state, goal = inputs()
+    kw = dict(horizon=horizon, elites=3, gamma=0.95, bootstrap=bootstrap, autocast=autocast)
+    planner = LookaheadPlanner(task, policy, dynamics, trajectories=32, seed=11,
+                               device=torch.device("cpu"), **kw)
+    oracle_gen = torch.Generator().manual_seed(11)
+    for _ in range(3):  # the generator carries over from call to call in both
+        d = planner.plan_details(state, goal)
+        action, returns, first, idx = fused_plan(task, policy, dynamics, state, goal, n=32,
+                                                 generator=oracle_gen, **kw)
+        assert torch.equal(d.returns, returns)
+        assert torch.equal(d.first_actions, first)
+        assert torch.equal(d.elites, idx)
+        assert torch.equal(d.action, action)
+
+
+@pytest.mark.parametrize("bootstrap", ["after_horizon", "last_step"])
+def test_evaluating_the_sampled_sequences_gives_the_same_returns(bootstrap):
+    task, dynamics = PointTask(2), PointDynamics(2)
+    policy = GaussianPolicy(2, gain=0.4, std=0.7, value_weight=2.0, value_bias=0.5)
+    state, goal = inputs()
+    planner = LookaheadPlanner(task, policy, dynamics, horizon=3, trajectories=16, elites=2,
+                               gamma=0.9, bootstrap=bootstrap, autocast="none",
+                               device=torch.device("cpu"), seed=2)
+    result = planner.rollout.evaluate(state, goal, 16, planner._sampling)
+    sequences = result.sequences
+    assert sequences.shape == (3, 16, 3, 2)
+    assert torch.equal(sequences[:, :, 0], result.first_actions)
+    calls = []
+    real = policy.distribution_and_value
+    policy.distribution_and_value = lambda obs: calls.append(obs.shape[0]) or real(obs)
+    again = planner.rollout.evaluate_action_sequences(state, goal, sequences)
+    assert torch.equal(again, result.returns)
+    # Given sequences, the policy runs only for the bootstrap value.
+    assert calls == [48]
+
+
+def test_given_sequences_are_clipped_and_scored_by_the_model():
+    task, dynamics = PointTask(1), PointDynamics(1)
+    rollout = ImaginedRollout(task, GaussianPolicy(1), dynamics, horizon=2, gamma=0.5,
+                              bootstrap="after_horizon", autocast="none",
+                              device=torch.device("cpu"))
+    state, goal = torch.tensor([[0.0, 0.0]]), torch.tensor([[1.0]])
+    seqs = torch.tensor([[[[4.0], [0.0]], [[0.2], [0.2]]]])  # [1, 2, 2, 1]; 4 clips to 1
+    returns = rollout.evaluate_action_sequences(state, goal, seqs)
+    # pos: 0.5 then 0.5 | 0.1 then 0.2; reward -(pos - 1)^2; V = 0.
+    expected = torch.tensor([[-0.25 + 0.5 * -0.25, -0.81 + 0.5 * -0.64]])
+    torch.testing.assert_close(returns, expected)
+    with pytest.raises(ValueError, match="must be"):
+        rollout.evaluate_action_sequences(state, goal, seqs[:, :, :1])
+
+
+def test_elite_mean_averages_the_best_first_actions():
+    returns = torch.tensor([[1.0, 5.0, 3.0, -torch.inf], [0.0, -1.0, 2.0, 1.0]])
+    first = torch.arange(16, dtype=torch.float32).view(2, 4, 2)
+    chosen = elite_mean(returns, first, 2)
+    assert chosen.elites.tolist() == [[1, 2], [2, 3]]
+    assert chosen.action.tolist() == [[3.0, 4.0], [13.0, 14.0]]
+    with pytest.raises(ValueError, match="1 <= E <= N"):
+        elite_mean(returns, first, 5)
