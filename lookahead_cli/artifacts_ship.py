@@ -20,7 +20,7 @@ its headline metrics and the sha256 of every shipped file.
 
 From a shell::
 
-    python -m lookahead_cli.artifacts_ship POLICY_RUN DYNAMICS_RUN [--to ROOT]
+    python -m lookahead_cli.commands.ship POLICY_RUN DYNAMICS_RUN [--to ROOT]
 
 or ``lookahead reproduce --ship`` at the end of a study.
 """
@@ -33,9 +33,7 @@ import shlex
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Annotated, Any, Optional
-
-import typer
+from typing import Any
 
 from .artifacts import pretrained_root, read_run_config
 from .errors import UserError
@@ -234,24 +232,3 @@ def check_shipped(path: Path) -> None:
     drun = load_dynamics_run(Path(path) / "dynamics", device, role="shipped dynamics")
     _entry, factory, options = load_choice(prun.sim.model_copy(deep=True), prefix="sim")
     check_compatible(factory.make_task(options), prun.policy, drun.model)
-
-
-def main(
-    policy_run: Annotated[Path, typer.Argument(help="train-policy run directory.",
-                                               show_default=False)],
-    dynamics_run: Annotated[Path, typer.Argument(help="fit-dynamics run directory.",
-                                                 show_default=False)],
-    to: Annotated[Optional[Path], typer.Option(
-        "--to", help="Root of the shipped artifacts (default: $LOOKAHEAD_PRETRAINED, else "
-        "examples/pretrained).", show_default=False)] = None,
-) -> None:
-    """Export a policy run and a dynamics run to ROOT/<object>-<actuation>/ (JSON report)."""
-    from .commands.common import Session
-
-    session = Session(command="ship", json_out=True)
-    with session.guard():
-        session.finish(None, ship(policy_run, dynamics_run, to))
-
-
-if __name__ == "__main__":  # pragma: no cover - exercised through the shell
-    typer.run(main)

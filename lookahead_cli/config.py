@@ -167,18 +167,6 @@ def format_validation_error(exc: ValidationError, prefix: str = "") -> str:
     return f"{loc}: {value!r}: {err['msg']}"
 
 
-def _get(raw: dict[str, Any], parts: list[str]) -> Any:
-    cur: Any = raw
-    for p in parts:
-        if not isinstance(cur, dict) or p not in cur:
-            return _MISSING
-        cur = cur[p]
-    return cur
-
-
-_MISSING = object()
-
-
 @dataclass
 class Resolved:
     """A validated command config and the plugins it selects.
@@ -260,12 +248,59 @@ def load_choice(
     """Load the plugin a choice names and validate its options (filling defaults in)."""
     entry = registry.find(choice.kind, choice.name)
     factory = registry.load(choice.kind, choice.name)
+    return entry, factory, validate_options(factory, choice, prefix)
+
+
+def validate_options(factory: Any, choice: PluginChoice, prefix: str) -> BaseModel:
+    """The plugin's options of ``choice`` validated, defaults filled into ``choice``.
+
+    Raises:
+        UserError: options that fail validation (``<prefix>.options.<field>: ...``).
+    """
     try:
         options = factory.Options.model_validate(choice.options)
     except ValidationError as exc:
         raise UserError(format_validation_error(exc, prefix=f"{prefix}.options")) from exc
     choice.options = options.model_dump(mode="json")
-    return entry, factory, options
+    return options
+
+
+# --------------------------------------------------------------- a trained run's config
+
+
+class SimOverride(SimulatorChoice):
+    """Simulator settings laid over a trained run's (what is given here wins)."""
+
+    name: str | None = Field(None, description="Simulator plugin (default: the policy "
+                             "run's simulator; pybullet without one).")
+
+
+def lay_sim_over(trained: SimulatorChoice | None, user: SimOverride) -> SimOverride:
+    """The user's simulator settings laid over a trained run's: the one way to do it.
+
+    The simulator is the user's when named, else the trained run's (else the default);
+    its options are the trained run's (when it is the same simulator) deep-merged with
+    the user's.
+    """
+    default = SimulatorChoice.model_fields["name"].default
+    name = user.name or (trained.name if trained is not None else default)
+    base = dict(trained.options) if trained is not None and trained.name == name else {}
+    return SimOverride(name=name, options=deep_merge(base, user.options))
+
+
+def inherit_gamma(planner: PlannerChoice, trained: PolicyChoice) -> PlannerChoice:
+    """The planner choice with the policy's discount when the user set none.
+
+    The value function was trained with the policy's ``gamma``: the planner bootstraps
+    with it too, for planners that have the option. The one place gamma is inherited.
+    """
+    trained_gamma = trained.options.get("gamma")
+    if planner.options.get("gamma") is not None or trained_gamma is None:
+        return planner
+    fields = registry.load(planner.kind, planner.name).Options.model_fields
+    if "gamma" not in fields:
+        return planner
+    return PlannerChoice(name=planner.name, options={**planner.options, "gamma": trained_gamma})
 
 
 def dump_yaml(cfg: BaseModel) -> str:

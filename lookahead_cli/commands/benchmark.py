@@ -4,23 +4,11 @@ from __future__ import annotations
 
 import typer
 
-from ..errors import NotYetAvailable
-from ..sweeps import cost as sweep_cost
-from ..sweeps.command import run_eval_sweep
+from ..stages.sweep import cost as cost_stage
 from ..sweeps.grid import parse_grid, parse_names
-from ..sweeps.options import (
-    AddressOpt,
-    ElitesGridOpt,
-    ExecutorOpt,
-    HorizonGridOpt,
-    RetriesOpt,
-    TimingStepsOpt,
-    TrajectoriesGridOpt,
-    WorkersOpt,
-    sweep_flags,
-)
 from . import bench_planner, bench_sim, bench_train
 from .common import (
+    ActuationOpt,
     ConfigOpt,
     DebugOpt,
     DeviceOpt,
@@ -34,16 +22,22 @@ from .common import (
     SimOpt,
     session_from,
 )
-from .generalize import ActuationOpt, EpisodesOpt, NumEnvsOpt, ObjectsOpt
+from .generalize import EpisodesOpt, NumEnvsOpt, ObjectsOpt
+from .options import as_str, flags
+from .sweep_flags import (
+    AddressOpt,
+    ElitesGridOpt,
+    ExecutorOpt,
+    HorizonGridOpt,
+    RetriesOpt,
+    TimingStepsOpt,
+    TrajectoriesGridOpt,
+    WorkersOpt,
+    sweep_flags,
+)
 
 app = typer.Typer(help="Benchmarks that print figures: sim, train, planner, cost.",
                   no_args_is_help=True, rich_markup_mode=None)
-
-
-def _not_yet(name: str, json_out: bool, debug: bool) -> None:
-    session = session_from(f"benchmark-{name}", json_out=json_out, debug=debug)
-    with session.guard():
-        raise NotYetAvailable(f"benchmark {name} is not built yet")
 
 
 app.command("sim")(bench_sim.sim)
@@ -88,11 +82,11 @@ def cost(
                  if value is not None else None
                  for name, value in (("horizon", horizon), ("trajectories", trajectories),
                                      ("elites", elites))}
-        flags = {"object": parse_names(object, "--object") if object is not None else None,
-                 "actuation": actuation, "policy_run": policy_run,
-                 "dynamics_run": dynamics_run, "episodes": episodes, "num_envs": num_envs,
-                 "timing_steps": timing_steps, **grids,
-                 **sweep_flags(executor, workers, address, retries)}
-        run_eval_sweep(session, sweep_cost.CostConfig, flags, sweep_cost.plan,
-                       sweep_cost.report, lambda cfg, sources, cplan: "-".join(
-                           map(str, sources.objects)))
+        objects = parse_names(object, "--object") if object is not None else None
+        layers = session.layers({
+            **flags({"object": objects, **grids}, grid=("object", *grids)),
+            **flags({"actuation": actuation, "policy_run": as_str(policy_run),
+                     "dynamics_run": as_str(dynamics_run), "episodes": episodes,
+                     "num_envs": num_envs, "timing_steps": timing_steps}),
+            **sweep_flags(executor, workers, address, retries)})
+        session.show(cost_stage(layers, run_dir))

@@ -1,14 +1,12 @@
-"""What every subcommand shares: its options, config resolution, the run directory,
-error handling and report output.
+"""What every subcommand shares: its options, its config layers, error handling and
+report output.
 
-A command body looks like::
+A command parses its flags, calls one stage (:mod:`lookahead_cli.stages`) and prints
+the report::
 
-    session = Session(command="collect", config=config, set_=set_, ...)
+    session = session_from("collect", config=config, set_=set_, ...)
     with session.guard():
-        resolved = session.resolve(CollectConfig, flags={"transitions": transitions})
-        run = session.open_run(resolved, tag="cube")
-        ...
-        session.finish(run, report, markdown)
+        session.show(stages.collect(session.layers({"transitions": transitions}), ...))
 
 ``guard`` turns a :class:`~lookahead_cli.errors.UserError` into one line on stderr and
 exit code 2 (a traceback with ``--debug``).
@@ -25,17 +23,14 @@ from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import typer
-from rich.console import Console
 from rich.markdown import Markdown
 from rich.markup import escape
 
 from .. import config as cfgmod
 from .. import runs
+from ..console import err_console, out_console
 from ..errors import UserError
-
-#: Progress, logs and errors go to stderr so that ``--json`` leaves stdout clean.
-err_console = Console(stderr=True)
-out_console = Console()
+from ..stages.base import Layers, StageReport, finish_run, open_run
 
 # --------------------------------------------------------------------------- options
 
@@ -94,11 +89,22 @@ PlannerOpt = Annotated[
 ObjectOpt = Annotated[
     Optional[str],
     typer.Option("--object", help="Object: cube, egg or parallelepiped (sets "
-                 "sim.options.object).", show_default=False),
+                 "sim.options.object) (default: the policy run's, else the simulator's).",
+                 show_default=False),
 ]
 ActuationOpt = Annotated[
     Optional[str],
-    typer.Option("--actuation", help="full or under (sets sim.options.actuation).",
+    typer.Option("--actuation", help="full or under (sets sim.options.actuation) "
+                 "(default: the policy run's, else the simulator's).", show_default=False),
+]
+DensityOpt = Annotated[
+    Optional[float],
+    typer.Option("--density", help="Object density multiplier (sets sim.options.density).",
+                 show_default=False),
+]
+SizeOpt = Annotated[
+    Optional[float],
+    typer.Option("--size", help="Object size multiplier (sets sim.options.size).",
                  show_default=False),
 ]
 PolicyRunOpt = Annotated[
@@ -151,61 +157,52 @@ class Session:
             err_console.print("interrupted", highlight=False)
             raise typer.Exit(code=130) from None
 
+    def layers(self, flags: dict[str, Any] | None = None) -> Layers:
+        """The config's sources: ``--config``, ``--set``, then the flags (by config path)."""
+        all_flags: dict[str, Any] = {"seed": self.seed, "device": self.device}
+        for section, name in self.plugin_flags.items():
+            all_flags[f"{section}.name"] = name
+        all_flags.update(flags or {})
+        return Layers(list(self.config or []), list(self.set_ or []), all_flags)
+
     def resolve(
         self, model: type[cfgmod.CommandConfig], flags: dict[str, Any] | None = None,
         load_plugins: bool = True,
     ) -> cfgmod.Resolved:
         """Resolve the command's config from defaults, files, --set and flags."""
-        all_flags: dict[str, Any] = {"seed": self.seed, "device": self.device}
-        for section, name in self.plugin_flags.items():
-            all_flags[f"{section}.name"] = name
-        all_flags.update(flags or {})
-        return cfgmod.resolve(
-            model, self.config, self.set_, all_flags, load_plugins=load_plugins
-        )
+        return self.layers(flags).resolve(model, load_plugins=load_plugins)
 
     def open_run(self, resolved: cfgmod.Resolved, tag: str = "") -> runs.RunDir:
         """Create the run directory and write ``config.yaml`` and a first manifest."""
-        path = self.run_dir or runs.default_run_dir(self.command, tag)
-        run = runs.RunDir(path, self.command)
-        run.seed = resolved.config.seed
-        for role, (entry, _factory, _opts) in resolved.plugins.items():
-            run.add_plugin(role, entry)
-        run.write_config(cfgmod.dump_yaml(resolved.config))
-        run.write_manifest("running")
-        err_console.print(f"run directory: {run.path}", highlight=False)
-        return run
+        return open_run(self.command, resolved, self.run_dir, tag)
 
     def finish(
         self, run: runs.RunDir | None, report: dict[str, Any], markdown: str = "",
         status: str = "finished",
     ) -> None:
-        """Write the final manifest and print the report (JSON or Markdown)."""
-        if run is not None:
-            report = {"run_dir": str(run.path), **report}
-            runs.atomic_write_json(run.file("report.json"), report)
-            if markdown:
-                runs.atomic_write_text(run.file("report.md"), markdown)
-            run.write_manifest(status)
+        """Write the final manifest (with a run) and print the report."""
+        self.show(finish_run(run, report, markdown, status))
+
+    def show(self, report: StageReport) -> None:
+        """Print a stage's report (JSON or Markdown); exit with its code if not 0."""
         if self.json_out:
-            sys.stdout.write(json.dumps(report, default=_json_default) + "\n")
+            sys.stdout.write(json.dumps(report.data, default=_json_default) + "\n")
             sys.stdout.flush()
-        elif markdown:
-            out_console.print(Markdown(markdown))
+        elif report.markdown:
+            out_console.print(Markdown(report.markdown))
         else:
-            out_console.print_json(json.dumps(report, default=_json_default))
+            out_console.print_json(json.dumps(report.data, default=_json_default))
+        if report.exit_code:
+            raise typer.Exit(code=report.exit_code)
 
 
 def _json_default(obj: Any) -> Any:
-    try:
-        import numpy as np
+    import numpy as np
 
-        if isinstance(obj, np.generic):
-            return obj.item()
-        if isinstance(obj, np.ndarray):
-            return obj.tolist()
-    except ImportError:  # pragma: no cover
-        pass
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
     return str(obj)
 
 

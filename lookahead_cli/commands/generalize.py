@@ -1,4 +1,4 @@
-"""``lookahead generalize``: density, size and cross-object sweeps of PPO against PPO-MPC."""
+"""``lookahead generalize``: the flags of :func:`lookahead_cli.stages.sweep.generalize`."""
 
 from __future__ import annotations
 
@@ -6,18 +6,12 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..sweeps.command import run_eval_sweep
-from ..sweeps.generalize import GeneralizeConfig, plan, report
+from ..stages.sweep import generalize as generalize_stage
+from ..sweeps.generalize import GeneralizeConfig
 from ..sweeps.grid import parse_grid, parse_names
-from ..sweeps.options import (
-    GRID_HELP,
-    AddressOpt,
-    ExecutorOpt,
-    RetriesOpt,
-    WorkersOpt,
-    sweep_flags,
-)
+from ..sweeps.options import GRID_HELP
 from .common import (
+    ActuationOpt,
     ConfigOpt,
     DebugOpt,
     DeviceOpt,
@@ -31,31 +25,30 @@ from .common import (
     SimOpt,
     session_from,
 )
+from .options import as_str, field_option, flags
+from .sweep_flags import (
+    AddressOpt,
+    ExecutorOpt,
+    RetriesOpt,
+    WorkersOpt,
+    sweep_flags,
+)
 
 ObjectsOpt = Annotated[Optional[str], typer.Option(
     "--object", help="Object evaluated, or A,B,... to sweep objects (default: the policy "
     "run's).", show_default=False)]
-PolicyObjectOpt = Annotated[Optional[str], typer.Option(
-    "--policy-object", help="Cross-object guiding: the shipped policy trained on this "
-    "object, guided by each evaluated object's model.", show_default=False)]
-ActuationOpt = Annotated[Optional[str], typer.Option(
-    "--actuation", help="Actuation (sim.options.actuation) (default: the policy run's).",
-    show_default=False)]
-DensityOpt = Annotated[Optional[str], typer.Option(
-    "--density", help=f"Density multipliers to sweep. {GRID_HELP}", show_default=False)]
-SizeOpt = Annotated[Optional[str], typer.Option(
-    "--size", help=f"Size multipliers to sweep. {GRID_HELP}", show_default=False)]
-HorizonOpt = Annotated[Optional[int], typer.Option(
-    "--horizon", help="H, imagined steps (default: 2).", show_default=False)]
-TrajectoriesOpt = Annotated[Optional[int], typer.Option(
-    "--trajectories", help="N, imagined trajectories per state (default: 1024).",
-    show_default=False)]
-ElitesOpt = Annotated[Optional[int], typer.Option(
-    "--elites", help="E, best trajectories averaged (default: 2).", show_default=False)]
-EpisodesOpt = Annotated[Optional[int], typer.Option(
-    "--episodes", help="Episodes per method and value (default: 20).", show_default=False)]
-NumEnvsOpt = Annotated[Optional[int], typer.Option(
-    "--num-envs", help="Environment copies per cell (default: 4).", show_default=False)]
+PolicyObjectOpt = field_option(GeneralizeConfig, "policy_object", "--policy-object",
+                               note="Cross-object guiding: that policy is guided by each "
+                               "evaluated object's model.")
+DensityOpt = field_option(GeneralizeConfig, "density", "--density", kind=str, note=GRID_HELP)
+SizeOpt = field_option(GeneralizeConfig, "size", "--size", kind=str, note=GRID_HELP)
+HorizonOpt = field_option(GeneralizeConfig, "planner.options.horizon", "--horizon")
+TrajectoriesOpt = field_option(GeneralizeConfig, "planner.options.trajectories",
+                               "--trajectories")
+ElitesOpt = field_option(GeneralizeConfig, "planner.options.elites", "--elites")
+EpisodesOpt = field_option(GeneralizeConfig, "episodes", "--episodes",
+                           note="Per method and value.")
+NumEnvsOpt = field_option(GeneralizeConfig, "num_envs", "--num-envs", note="Per cell.")
 
 
 def generalize(
@@ -93,21 +86,19 @@ def generalize(
                            seed=seed, device=device, json_out=json_out, debug=debug, sim=sim,
                            planner=planner)
     with session.guard():
-        flags = {
-            "object": parse_names(object, "--object") if object is not None else None,
-            "policy_object": policy_object, "actuation": actuation,
-            "density": parse_grid(density, "--density", positive=True)
-            if density is not None else None,
-            "size": parse_grid(size, "--size", positive=True) if size is not None else None,
-            "policy_run": policy_run, "dynamics_run": dynamics_run,
-            "planner.options.horizon": horizon, "planner.options.trajectories": trajectories,
-            "planner.options.elites": elites, "episodes": episodes, "num_envs": num_envs,
+        layers = session.layers({
+            **flags({"object": parse_names(object, "--object") if object is not None
+                     else None,
+                     "density": parse_grid(density, "--density", positive=True)
+                     if density is not None else None,
+                     "size": parse_grid(size, "--size", positive=True)
+                     if size is not None else None}, grid=("object", "density", "size")),
+            **flags({"actuation": actuation, "policy_run": as_str(policy_run),
+                     "dynamics_run": as_str(dynamics_run), "horizon": horizon,
+                     "trajectories": trajectories, "elites": elites, "episodes": episodes,
+                     "num_envs": num_envs}),
+            **flags({"policy_object": policy_object}),
             **sweep_flags(executor, workers, address, retries),
-        }
-        run_eval_sweep(session, GeneralizeConfig, flags, plan, report, _tag)
+        })
+        session.show(generalize_stage(layers, run_dir))
 
-
-def _tag(cfg: GeneralizeConfig, sources, gplan) -> str:
-    if gplan.swept == "object":
-        return "objects"
-    return f"{sources.objects[0]}-{gplan.swept}"

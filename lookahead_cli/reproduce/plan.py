@@ -17,11 +17,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from ..commands.collect import CollectConfig
-from ..commands.fit_dynamics import FitDynamicsConfig
-from ..commands.plan_eval import PlanEvalConfig
-from ..commands.train_policy import TrainPolicyConfig
 from ..data.merge import merge_datasets
+from ..stages.collect import CollectConfig
+from ..stages.evaluate import PlanEvalConfig
+from ..stages.fit import FitDynamicsConfig
+from ..stages.train import TrainPolicyConfig
 from ..sweeps.cost import CostConfig
 from ..sweeps.generalize import GeneralizeConfig
 from .profile import StudyProfile

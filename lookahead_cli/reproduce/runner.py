@@ -11,8 +11,9 @@ from typing import Any
 from rich.console import Console
 
 from ..errors import UserError
+from ..stages.train import RESUMABLE_CHANGES
 from . import stages as st
-from .invoke import run_stage
+from .execute import run_stage
 
 
 @dataclass
@@ -59,8 +60,6 @@ def _can_resume(stage: st.Stage) -> bool:
 def _extends_training(stage: st.Stage, old: dict[str, Any], resolved: dict[str, Any]) -> bool:
     """A train-policy stage whose only change is more steps (or settings a resumed run
     may change) continues from its checkpoint instead of starting again."""
-    from ..commands.train_policy import RESUMABLE_CHANGES
-
     if stage.command != "train-policy" or not _can_resume(stage):
         return False
     paths = st.diff_paths(old.get("config") or {}, resolved)

@@ -1,17 +1,20 @@
-"""The cells of ``generalize`` and ``benchmark cost``: plan-eval's evaluation, one cell.
+"""The one evaluation path: PPO and PPO-MPC on the same starts, one cell.
 
-Both functions run where the executor schedules them (this process, a pool worker, a
-Ray task): they load the artifacts named in the cell's config, build the simulator from
-its fully resolved options, and evaluate through :mod:`lookahead_cli.evaluation`, so a
-cell's rows have exactly plan-eval's fields. A cell config holds only plain data and
-absolute paths; see :func:`lookahead_cli.sweeps.plan.base_cell_config` for its fields.
+``plan-eval`` is one cell evaluated in this process (with a progress bar and, if asked,
+a video); ``generalize`` and ``benchmark cost`` are many cells, each run where the
+executor schedules it (this process, a pool worker, a Ray task). A cell loads the
+artifacts named in its config, builds the simulator from its fully resolved options and
+evaluates through :mod:`lookahead_cli.evaluation`, so every row has the same fields. A
+cell config holds only plain data and absolute paths; see
+:meth:`lookahead_cli.sweeps.sources.Sources.cell_config` for its fields.
 """
 
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import torch
 
@@ -24,7 +27,9 @@ from ..evaluation import (
     PolicyController,
     evaluate,
     paired_gain,
+    record_episode,
     seconds_per_step,
+    side_by_side,
     summarize,
 )
 from ..runs import resolve_device, seed_everything
@@ -48,6 +53,16 @@ def _context(factory: Any, options: Any) -> dict[str, Any]:
     return {"object": described.get("object"), "actuation": described.get("actuation")}
 
 
+class EvalProgress(Protocol):
+    """What a driver shows while one cell runs in its process (plan-eval's bar)."""
+
+    def episode_callback(self, name: str) -> Callable[[Any], None]:
+        """Called once per method; the callable is called after each episode."""
+
+    def phase(self, text: str) -> None:
+        """A new phase begins (timing, video)."""
+
+
 def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tuple:
     """The simulator (factory, options, task) and the controllers a cell asks for."""
     from ..planning.plugin import check_compatible
@@ -55,7 +70,7 @@ def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tup
     sim_factory, sim_opts = resolve_choice(SimulatorChoice.model_validate(config["sim"]), "sim")
     task = sim_factory.make_task(sim_opts)
     prun = _policy_run(config["policy_run"], config.get("policy_sha256"), str(device))
-    controllers = []
+    controllers, gamma = [], None
     for method in methods:
         if method == "ppo":
             controllers.append(PolicyController(task, prun.policy,
@@ -69,40 +84,60 @@ def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tup
             planner = planner_factory.create(planner_opts, task, prun.policy, drun.model,
                                              device, int(config["seed"]))
             controllers.append(PlannerController(planner, "ppo-mpc"))
+            gamma = getattr(planner, "gamma", None)
         else:
             raise UserError(f"unknown method {method!r}; expected ppo or ppo-mpc")
-    return sim_factory, sim_opts, controllers
+    return sim_factory, sim_opts, controllers, gamma
 
 
-def evaluate_methods(config: dict[str, Any]) -> dict[str, Any]:
+def evaluate_methods(config: dict[str, Any], progress: EvalProgress | None = None
+                     ) -> dict[str, Any]:
     """Evaluate each method of ``config["methods"]`` on the same seeds; one cell's result.
 
     Config keys: ``sim`` and ``planner`` (choices with full options), ``policy_run``,
     ``dynamics_run`` (absolute paths), ``methods`` (``["ppo", "ppo-mpc"]`` or one of
     them), ``episodes``, ``num_envs``, ``seed``, ``device``, ``ppo_deterministic``,
-    ``timing_steps`` (0: seconds per step not measured).
+    ``timing_steps`` (0: seconds per step not measured) and, optionally, ``video``
+    (``{"path", "width", "height", "stride"}``: one episode of each method from the same
+    start, side by side, as a GIF).
+
+    Args:
+        config: the cell's config.
+        progress: shows the episodes and phases (``None``: quiet, as in a pool worker).
 
     Returns:
-        ``{"rows": [...], "episodes": {method: [episode dicts]}, "gain": ...}``: one
-        plan-eval row per method (``summarize``), every episode (for paired gains
-        across cells) and, when both methods ran, PPO-MPC's paired gain over PPO.
+        ``{"rows": [...], "episodes": {method: [episode dicts]}, "gain": ...,
+        "max_episode_steps": ..., "gamma_used": ...}``: one plan-eval row per method
+        (``summarize``), every episode (for paired gains across cells), when both
+        methods ran PPO-MPC's paired gain over PPO, and the planner's discount.
     """
     device = resolve_device(config.get("device", "cpu"))
     seed = int(config["seed"])
     seed_everything(seed)
-    sim_factory, sim_opts, controllers = _controllers(config, list(config["methods"]), device)
+    sim_factory, sim_opts, controllers, gamma = _controllers(config, list(config["methods"]),
+                                                             device)
     context = _context(sim_factory, sim_opts)
     results: dict[str, list] = {}
     with checks.make_env(sim_factory, sim_opts, int(config["num_envs"]), seed) as env:
         max_steps = int(env.max_episode_steps)
         for ctrl in controllers:
-            results[ctrl.name] = evaluate(env, ctrl, int(config["episodes"]), seed, device)
+            on_episode = progress.episode_callback(ctrl.name) if progress else None
+            results[ctrl.name] = evaluate(env, ctrl, int(config["episodes"]), seed, device,
+                                          on_episode=on_episode)
     timing: dict[str, tuple[float | None, float | None]] = {}
     steps = int(config.get("timing_steps", 0))
-    if steps > 0:
+    video = config.get("video")
+    if steps > 0 or video:
         with checks.make_env(sim_factory, sim_opts, 1, seed) as one:
-            for ctrl in controllers:
-                timing[ctrl.name] = seconds_per_step(one, ctrl, steps, seed, device)
+            if steps > 0:
+                for ctrl in controllers:
+                    if progress:
+                        progress.phase(f"timing {ctrl.name} (1 env)")
+                    timing[ctrl.name] = seconds_per_step(one, ctrl, steps, seed, device)
+            if video:
+                if progress:
+                    progress.phase("recording video")
+                _record(one, controllers, seed, device, video)
     rows = []
     for ctrl in controllers:
         sps, act = timing.get(ctrl.name, (None, None))
@@ -113,7 +148,20 @@ def evaluate_methods(config: dict[str, Any]) -> dict[str, Any]:
         "rows": rows,
         "episodes": {name: [s.to_dict() for s in stats] for name, stats in results.items()},
         "max_episode_steps": max_steps,
+        "gamma_used": gamma,
     }
     if "ppo" in results and "ppo-mpc" in results:
         out["gain"] = paired_gain(results["ppo"], results["ppo-mpc"])
     return out
+
+
+def _record(env: Any, controllers: list, seed: int, device: Any,
+            video: dict[str, Any]) -> None:
+    """One episode per controller from the same start, side by side, as a GIF."""
+    from ..video import write_video
+
+    stride = int(video["stride"])
+    clips = [record_episode(env, c, seed, device, int(video["width"]), int(video["height"]),
+                            stride) for c in controllers]
+    fps = max(1, round(1.0 / (env.control_dt * stride)))
+    write_video(side_by_side(*clips), Path(video["path"]), fps)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
-from pydantic import BaseModel, Field, ValidationError, field_validator
+from pydantic import BaseModel, Field, field_validator
 
 from .. import registry
 from ..artifacts import DynamicsRun, PolicyRun, load_dynamics_run, load_policy_run
@@ -23,9 +23,11 @@ from ..config import (
     CommandConfig,
     PlannerChoice,
     PluginChoice,
+    SimOverride,
     SimulatorChoice,
-    deep_merge,
-    format_validation_error,
+    inherit_gamma,
+    lay_sim_over,
+    validate_options,
 )
 from ..errors import UserError
 from ..runs import RunDir, sha256_of
@@ -37,37 +39,37 @@ from .options import SweepOptions
 PRETRAINED: Optional[Path] = None
 
 
-class SimSettings(SimulatorChoice):
-    """Simulator settings laid over the policy run's (what is given here wins)."""
+class EvaluationConfig(CommandConfig):
+    """Fields of every evaluation of PPO against PPO-MPC: plan-eval (one cell) and the
+    sweeps (many)."""
 
-    name: Optional[str] = Field(None, description="Simulator plugin (default: the policy "
-                                "run's simulator).")
-
-
-class EvalSweepConfig(CommandConfig):
-    """Fields every evaluation sweep shares (plan-eval's, plus the artifacts and grid)."""
-
-    sim: SimSettings = Field(default_factory=SimSettings, description="Simulator: the "
-                             "policy run's, with these options laid over it.")
+    sim: SimOverride = Field(default_factory=SimOverride, description="Simulator: the "
+                             "policy run's, with these options laid over it (e.g. object).")
     planner: PlannerChoice = Field(default_factory=PlannerChoice, description="Planner "
                                    "(PPO-MPC).")
     policy_run: Optional[Path] = Field(None, description="train-policy run directory "
                                        "(default: the shipped artifacts).")
     dynamics_run: Optional[Path] = Field(None, description="fit-dynamics run directory "
                                          "(default: the shipped artifacts).")
+    episodes: int = Field(20, ge=1, description="Episodes per method (the same starts "
+                          "for both methods).")
+    num_envs: int = Field(4, ge=1, description="Environment copies stepped together.")
+    ppo_deterministic: bool = Field(True, description="PPO acts with the policy's mean "
+                                    "action (true) or samples it (false); the planner "
+                                    "always samples its imagined actions.")
+    timing_steps: int = Field(0, ge=0, description="Control steps timed per method with "
+                              "one environment for seconds per step (0: not measured, "
+                              "runtime per success is then null).")
+
+
+class EvalSweepConfig(EvaluationConfig):
+    """Fields every evaluation sweep shares (plan-eval's, plus the objects and grid)."""
+
     object: Optional[list[str]] = Field(None, description="Object(s) evaluated "
                                         "(default: the policy run's).")
     policy_object: Optional[str] = Field(None, description="Object the policy was trained "
                                          "on (picks the shipped policy) (default: the "
                                          "evaluated object).")
-    actuation: Optional[str] = Field(None, description="Actuation (sim.options.actuation) "
-                                     "(default: the policy run's).")
-    episodes: int = Field(20, ge=1, description="Episodes per method and cell (the same "
-                          "starts for both methods).")
-    num_envs: int = Field(4, ge=1, description="Environment copies stepped together.")
-    ppo_deterministic: bool = Field(True, description="PPO acts with the mean action.")
-    timing_steps: int = Field(0, ge=0, description="Control steps timed per method with one "
-                              "environment (0: seconds per step not measured).")
     sweep: SweepOptions = Field(default_factory=SweepOptions, description="Executor.")
 
     @field_validator("object", mode="before")
@@ -88,18 +90,13 @@ def plugin_factory(kind: str, name: str) -> Any:
 def resolve_choice(choice: PluginChoice, prefix: str) -> tuple[Any, BaseModel]:
     """``(factory, options)`` of a plugin choice, filling its options' defaults in place.
 
-    Like :func:`lookahead_cli.config.load_choice`, with the factory cached.
+    :func:`lookahead_cli.config.load_choice` with the factory cached.
 
     Raises:
         UserError: unknown plugin, failed import, or options that fail validation.
     """
     factory = plugin_factory(choice.kind, choice.name)
-    try:
-        options = factory.Options.model_validate(choice.options)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, prefix=f"{prefix}.options")) from exc
-    choice.options = options.model_dump(mode="json")
-    return factory, options
+    return factory, validate_options(factory, choice, prefix)
 
 
 def shipped(obj: str, actuation: str, role: str) -> Path:
@@ -121,7 +118,7 @@ class Sources:
         device: torch device the driver loads artifacts on (for checks only).
     """
 
-    cfg: EvalSweepConfig
+    cfg: EvaluationConfig
     device: Any
     _policies: dict[Path, PolicyRun] = field(default_factory=dict)
     _models: dict[Path, DynamicsRun] = field(default_factory=dict)
@@ -129,20 +126,15 @@ class Sources:
 
     def __post_init__(self) -> None:
         first = self.policy(self.cfg.policy_run) if self.cfg.policy_run is not None else None
-        default_name = SimulatorChoice.model_fields["name"].default
-        self.sim_name = self.cfg.sim.name or (first.sim.name if first else default_name)
-        base = self._trained_options(first)
-        self.sim_factory, opts = resolve_choice(
-            SimulatorChoice(name=self.sim_name, options=deep_merge(base, self.cfg.sim.options)),
-            "sim")
+        sim = lay_sim_over(first.sim if first else None, self.cfg.sim)
+        self.sim_name = str(sim.name)
+        self.sim_factory, opts = resolve_choice(sim, "sim")
         dumped = opts.model_dump(mode="json")
-        self.actuation = self.cfg.actuation or dumped.get("actuation")
-        self.objects = list(self.cfg.object or [dumped.get("object")])
-
-    def _trained_options(self, prun: PolicyRun | None) -> dict[str, Any]:
-        if prun is None or prun.sim.name != self.sim_name:
-            return {}
-        return dict(prun.sim.options)
+        self.actuation = dumped.get("actuation")
+        swept = self.cfg.object if isinstance(self.cfg, EvalSweepConfig) else None
+        self.objects = list(swept or [dumped.get("object")])
+        self.policy_object = (self.cfg.policy_object if isinstance(self.cfg, EvalSweepConfig)
+                              else None)
 
     # -- artifacts -------------------------------------------------------------------
 
@@ -169,12 +161,12 @@ class Sources:
         if self.cfg.policy_run is not None:
             path = Path(self.cfg.policy_run).resolve()
             trained = self.policy(path).sim.options.get("object")
-            want = self.cfg.policy_object
+            want = self.policy_object
             if want is not None and trained is not None and trained != want:
                 raise UserError(f"--policy-object {want}: the policy in {path} was trained on "
                                 f"{trained}")
             return path
-        return shipped(self.cfg.policy_object or obj, str(self.actuation), "policy").resolve()
+        return shipped(self.policy_object or obj, str(self.actuation), "policy").resolve()
 
     def dynamics_path(self, obj: str) -> Path:
         """The dynamics run of ``obj``: the flag, else the shipped one."""
@@ -192,7 +184,8 @@ class Sources:
         """The full simulator choice of a cell evaluating ``obj`` (defaults filled in):
         the policy run's options, then ``sim.options``, then the object, actuation and
         the swept values."""
-        options = deep_merge(self._trained_options(prun), self.cfg.sim.options)
+        options = dict(lay_sim_over(prun.sim, self.cfg.sim.model_copy(
+            update={"name": self.sim_name})).options)
         options["object"] = obj
         if self.actuation is not None:
             options["actuation"] = self.actuation
@@ -202,12 +195,9 @@ class Sources:
         return choice.model_dump(mode="json")
 
     def planner_choice(self, policy: PolicyRun, **overrides: Any) -> dict[str, Any]:
-        """The full planner choice (the policy's gamma unless one is set, as plan-eval)."""
-        options = dict(self.cfg.planner.options)
-        if options.get("gamma") is None and "gamma" in policy.policy_choice.options:
-            options["gamma"] = policy.policy_choice.options["gamma"]
-        options.update(overrides)
-        choice = PlannerChoice(name=self.cfg.planner.name, options=options)
+        """The full planner choice (the policy's gamma unless one is set)."""
+        base = inherit_gamma(self.cfg.planner, policy.policy_choice)
+        choice = PlannerChoice(name=base.name, options={**base.options, **overrides})
         resolve_choice(choice, "planner")
         return choice.model_dump(mode="json")
 

@@ -138,7 +138,7 @@ def test_ship_and_plan_eval_from_shipped_artifacts(study, tmp_path, monkeypatch)
     # the shell entry point: shipping again replaces the copy; a non-run is one line
     import typer
 
-    from lookahead_cli.artifacts_ship import main
+    from lookahead_cli.commands.ship import main
 
     cli = typer.Typer()
     cli.command()(main)

@@ -1,0 +1,231 @@
+"""The train-policy stage: a policy and value function trained on a simulator.
+
+The run directory (see :mod:`lookahead_cli.artifacts`) gets ``policy/`` (the final
+policy), ``checkpoints/`` (``step_<N>``, ``last``, ``best``), ``metrics.jsonl``,
+``tensorboard/``, ``learning_curve.png``, ``report.json``/``report.md`` and, with
+``keep_transitions``, ``transitions.h5`` (``transitions-<step>.h5`` for each resumed
+session). ``resume`` continues a run from its last checkpoint with the run's own config
+as the lowest layer; only the fields in :data:`RESUMABLE_CHANGES` may change.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from pydantic import Field
+
+from .. import checks, runs, training
+from .. import config as cfgmod
+from ..config import CommandConfig, PolicyChoice, SimulatorChoice
+from ..console import err_console
+from ..contracts import CurriculumEnv, VectorEnv
+from ..errors import UserError
+from ..task.curriculum import GoalCurriculumOptions
+from .base import Layers, StageReport, finish_run, open_run
+
+COMMAND = "train-policy"
+
+#: Fields a resumed run may change; any other difference from the run's config is refused.
+RESUMABLE_CHANGES = {"steps", "device", "torch_threads", "keep_transitions",
+                     "max_transitions", "print_every_s"}
+
+
+class TrainPolicyConfig(CommandConfig):
+    """Config of ``train-policy``."""
+
+    sim: SimulatorChoice = Field(default_factory=SimulatorChoice, description="Simulator.")
+    policy: PolicyChoice = Field(default_factory=PolicyChoice, description="Policy plugin.")
+    num_envs: int = Field(16, gt=0, description="Environment copies stepped together.")
+    steps: int = Field(2_000_000, gt=0, description="Environment steps to train for, "
+                       "summed over copies.")
+    keep_transitions: bool = Field(True, description="Write the training transitions to "
+                                   "transitions.h5 in the run directory for fit-dynamics.")
+    max_transitions: int | None = Field(None, gt=0, description="Keep at most this many "
+                                        "training transitions (None: all of them).")
+    torch_threads: int | None = Field(
+        1, gt=0, description="torch intra-op threads of the learner process (None: torch's "
+        "default, one per core). 1 on CPU: the simulator's workers and the learner take "
+        "turns, and a multi-threaded update on a shared machine ran 10x slower, measured.",
+    )
+    print_every_s: float = Field(30.0, gt=0, description="Seconds between progress lines "
+                                 "when stderr is not a terminal (background runs).")
+    curriculum: GoalCurriculumOptions = Field(
+        default_factory=GoalCurriculumOptions, description="Goal curriculum for training "
+        "(a simulator that offers it: goals near the object's orientation, widening as "
+        "more are reached; lookahead_cli.task.curriculum). Evaluation, collection and "
+        "planning never use it: they see the task's own goals.",
+    )
+
+
+def _resume_config(resume: Path, run_dir: Path | None) -> Path:
+    path = runs.require_run_dir(resume, "--resume")
+    if run_dir is not None and Path(run_dir).resolve() != path.resolve():
+        raise UserError("--resume continues the run in its own directory; drop --run-dir")
+    return path
+
+
+def _check_unchanged(saved: dict[str, Any], cfg: TrainPolicyConfig) -> None:
+    new = cfg.model_dump(mode="json")
+    for key, value in new.items():
+        if key in RESUMABLE_CHANGES or key not in saved:
+            continue
+        if saved[key] != value:
+            raise UserError(f"--resume: '{key}' differs from the run's config "
+                            f"({saved[key]!r} -> {value!r}); a resumed run keeps its config "
+                            f"except {', '.join(sorted(RESUMABLE_CHANGES))}")
+
+
+def _markdown(report: dict[str, Any]) -> str:
+    def f(key: str, spec: str = ".3f") -> str:
+        v = report.get(key)
+        return "-" if v is None else format(v, spec)
+
+    return "\n".join([
+        f"# train-policy: {report['status']}",
+        "",
+        "| steps | wall clock (s) | steps/s | episode reward | average reward | "
+        "consecutive successes | episode length |",
+        "|---|---|---|---|---|---|---|",
+        f"| {report['steps']} | {f('wall_s', '.0f')} | {f('steps_per_s', '.0f')} | "
+        f"{f('episode_reward')} | {f('average_reward')} | {f('consecutive_successes')} | "
+        f"{f('episode_length', '.1f')} |",
+        "",
+        f"Policy: `{report['policy']}`; checkpoints: `{report['checkpoints']}`.",
+    ])
+
+
+def train_policy(layers: Layers, run_dir: Path | None = None,
+                 resume: Path | None = None) -> StageReport:
+    """Train a policy and value function (e.g. on the RH8DR hand and a cube).
+
+    Args:
+        layers: the config's sources.
+        run_dir: where the run writes (not with ``resume``).
+        resume: a train-policy run directory to continue from its last checkpoint.
+
+    Raises:
+        UserError: a config that fails, or a resume that changes a fixed field.
+        KeyboardInterrupt: Ctrl-C before the policy could be saved.
+    """
+    saved: dict[str, Any] | None = None
+    if resume is not None:
+        resume = _resume_config(resume, run_dir)
+        training_config_of(resume)
+        saved = cfgmod.resolve(TrainPolicyConfig, [resume / "config.yaml"]).config \
+            .model_dump(mode="json")
+        layers = layers.under(resume / "config.yaml")
+        run_dir = resume
+    resolved = layers.resolve(TrainPolicyConfig)
+    cfg: TrainPolicyConfig = resolved.config
+    resume_from, start_step = None, 0
+    if resume is not None and saved is not None:
+        _check_unchanged(saved, cfg)
+        resume_from = training.find_resume_checkpoint(resume)
+        start_step = training.checkpoint_step(resume_from)
+    # a simulator that cannot build its task fails here, before a run directory exists
+    resolved.factory("sim").make_task(resolved.options("sim"))
+    old_manifest = _read_json(resume / "manifest.json") if resume is not None else {}
+    run = open_run(COMMAND, resolved, run_dir,
+                   tag=str(cfg.sim.options.get("object", cfg.sim.name)))
+    if resume_from is not None:
+        run.note(resumed_from=str(resume_from), resumed_at_step=start_step,
+                 first_started=old_manifest.get("first_started", old_manifest.get("started")))
+        training.trim_metrics(run, start_step)
+        err_console.print(f"resuming from {resume_from} at step {start_step}",
+                          highlight=False, soft_wrap=True)
+    try:
+        report = _train(run, resolved, cfg, resume_from, start_step)
+    except UserError:
+        run.write_manifest("failed")
+        raise
+    except BaseException:
+        run.write_manifest("interrupted")
+        raise
+    if report["status"] == "stopped":
+        err_console.print(
+            f"stopped at step {report['steps']}: checkpoint saved; continue with "
+            f"`lookahead train-policy --resume {run.path}`", highlight=False, soft_wrap=True)
+    return finish_run(run, report, _markdown(report), status=report["status"])
+
+
+def start_curriculum(env: VectorEnv, options: GoalCurriculumOptions, sim: str) -> None:
+    """Start the goal curriculum on ``env``.
+
+    Raises:
+        UserError: the simulator offers no curriculum.
+    """
+    if not isinstance(env, CurriculumEnv):
+        raise UserError(f"curriculum.enabled: simulator '{sim}' offers no goal curriculum")
+    env.set_curriculum(options)
+
+
+def training_config_of(path: Path) -> dict[str, Any]:
+    """The saved config of a train-policy run, as a plain dict."""
+    from ..artifacts import read_run_config
+
+    data = read_run_config(path)
+    if "policy" not in data or "sim" not in data:
+        raise UserError(f"--resume: {path} is not a train-policy run")
+    return data
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+
+
+def _transitions_path(run: runs.RunDir, cfg: TrainPolicyConfig, start_step: int) -> Path | None:
+    if not cfg.keep_transitions:
+        return None
+    first = run.file("transitions.h5")
+    return first if start_step == 0 and not first.exists() else run.file(
+        f"transitions-{start_step:012d}.h5")
+
+
+def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
+           resume_from: Path | None, start_step: int) -> dict[str, Any]:
+    device = runs.resolve_device(cfg.device)
+    if cfg.torch_threads:
+        torch.set_num_threads(cfg.torch_threads)
+    runs.seed_everything(cfg.seed)
+    sim_factory, sim_opts = resolved.factory("sim"), resolved.options("sim")
+    pol_factory, pol_opts = resolved.factory("policy"), resolved.options("policy")
+    attrs = {"source": "train-policy", "simulator": cfg.sim.name,
+             "sim_options": cfg.sim.options, "seed": cfg.seed, "policy": cfg.policy.name,
+             "run_dir": str(run.path), "start_step": start_step}
+    tpath = _transitions_path(run, cfg, start_step)
+    # the stop flag is set before the simulator starts, so that worker processes forked
+    # from here inherit its handler and a Ctrl-C does not kill them mid-step
+    with (runs.StopFlag() as stop,
+          checks.make_env(sim_factory, sim_opts, cfg.num_envs, cfg.seed) as env,
+          training.transition_sink(tpath, env.task.layout, env.task.action_size,
+                                   env.task.goal_size, env.num_envs, attrs,
+                                   cfg.max_transitions) as sink,
+          training.TrainingMonitor(run, cfg.steps, start_step, err_console,
+                                   print_every_s=cfg.print_every_s) as monitor):
+        if cfg.curriculum.enabled:
+            start_curriculum(env, cfg.curriculum, cfg.sim.name)
+        ctx = training.make_context(run, cfg.steps, device, cfg.seed, resume_from, monitor,
+                                    stop, sink)
+        policy = pol_factory.train(env, pol_opts, ctx)
+        policy.save(run.file("policy"))
+        wall, sps = monitor.elapsed_s, monitor.steps_per_s
+        last = dict(monitor.last)
+    curve = monitor.plot()
+    status = getattr(policy, "status", None) or "finished"
+    steps_done = int(getattr(policy, "trained_steps", 0) or monitor.step)
+    report: dict[str, Any] = {
+        "status": status, "steps": steps_done, "start_step": start_step,
+        "wall_s": wall, "steps_per_s": sps,
+        **{k: last.get(k) for k in ("episode_reward", "average_reward",
+                                    "consecutive_successes", "episode_length", "episodes")},
+        "policy": str(run.file("policy")), "checkpoints": str(run.file("checkpoints")),
+        "learning_curve": str(curve) if curve else None,
+        "transitions": str(tpath) if tpath is not None and tpath.exists() else None,
+    }
+    return report
