@@ -15,7 +15,3 @@ class UserError(Exception):
 
     def __init__(self, message: str) -> None:
         super().__init__(" ".join(str(message).split()))
-
-
-class NotYetAvailable(UserError):
-    """A command or feature whose pieces are not built yet."""

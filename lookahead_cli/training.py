@@ -227,19 +227,12 @@ def transition_sink(
         layout, action_size, goal_size, num_envs: what the writer needs.
         attrs: dataset attributes (simulator, options, seed, ...).
         max_transitions: stop writing after this many (``None``: all).
-
-    Raises:
-        UserError: the dataset writer is not available.
     """
     if path is None:
         yield None
         return
-    try:
-        from .data.writer import TransitionWriter
-    except ImportError as exc:
-        raise UserError("keep_transitions needs the dataset writer "
-                        "(lookahead_cli.data.writer), which is not available; "
-                        "pass --set keep_transitions=false") from exc
+    from .data.writer import TransitionWriter
+
     writer = TransitionWriter(path, layout=layout, action_size=action_size,
                               goal_size=goal_size, num_envs=num_envs, attrs=attrs)
     with writer:

@@ -110,21 +110,6 @@ class RolloutStorage:
         self.returns = z()
         self.step = 0
 
-    def add(
-        self, obs_n: torch.Tensor, actions: torch.Tensor, log_probs: torch.Tensor,
-        mu: torch.Tensor, log_std: torch.Tensor, values: torch.Tensor,
-        rewards: torch.Tensor, terminated: torch.Tensor, truncated: torch.Tensor,
-        final_values: torch.Tensor,
-    ) -> None:
-        """Store one step of every copy (values and rewards in scaled-reward units)."""
-        t = self.step
-        if t >= self.horizon:
-            raise IndexError("rollout storage is full; call clear() first")
-        every = slice(None)
-        self.add_policy(t, every, obs_n, actions, log_probs, mu, log_std, values)
-        self.add_outcome(t, every, rewards, terminated, truncated, final_values)
-        self.step += 1
-
     def add_policy(
         self, t: int, rows: torch.Tensor | slice, obs_n: torch.Tensor,
         actions: torch.Tensor, log_probs: torch.Tensor, mu: torch.Tensor,
@@ -151,10 +136,6 @@ class RolloutStorage:
     def mark_full(self) -> None:
         """Declare every step stored (after :meth:`add_policy`/:meth:`add_outcome`)."""
         self.step = self.horizon
-
-    @property
-    def full(self) -> bool:
-        return self.step == self.horizon
 
     def clear(self) -> None:
         self.step = 0
