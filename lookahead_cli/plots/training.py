@@ -9,7 +9,8 @@ from . import save_figure
 
 
 def plot_learning_curve(rows: list[dict[str, Any]], path: Path, title: str = "") -> Path | None:
-    """Episode reward and consecutive successes against steps, as a PNG.
+    """Episode reward and consecutive successes against steps, as a PNG; with a goal
+    curriculum, a third panel shows its widest goal distance, with a line at each stage.
 
     Args:
         rows: ``metrics.jsonl`` rows (each with ``step``; episode metrics where known).
@@ -27,7 +28,11 @@ def plot_learning_curve(rows: list[dict[str, Any]], path: Path, title: str = "")
         return None
     pts.sort(key=lambda p: p[0])
     steps = [p[0] for p in pts]
-    fig, (ax_r, ax_s) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    levels = sorted((r["step"], r["curriculum_max_angle"], int(r.get("curriculum_stage", 0)))
+                    for r in rows if "step" in r and "curriculum_max_angle" in r)
+    fig, axes = plt.subplots(3 if levels else 2, 1, figsize=(7, 8.5 if levels else 6),
+                             sharex=True)
+    ax_r, ax_s = axes[0], axes[1]
     ax_r.plot(steps, [p[1] for p in pts], color="tab:blue", lw=1.5)
     ax_r.set_ylabel("episode reward\n(mean of recent episodes)")
     ax_r.grid(alpha=0.3)
@@ -35,8 +40,23 @@ def plot_learning_curve(rows: list[dict[str, Any]], path: Path, title: str = "")
     if succ:
         ax_s.plot([s for s, _ in succ], [v for _, v in succ], color="tab:green", lw=1.5)
     ax_s.set_ylabel("consecutive successes")
-    ax_s.set_xlabel("environment steps")
     ax_s.grid(alpha=0.3)
+    if levels:
+        ax_c = axes[2]
+        ax_c.step([s for s, _, _ in levels], [a for _, a, _ in levels], where="post",
+                  color="tab:purple", lw=1.5)
+        previous = None
+        for s, _, stage in levels:
+            if stage != previous:
+                name = f"stage {stage}"  # an index into the run's curriculum.stages
+                for ax in axes:
+                    ax.axvline(s, color="grey", lw=0.8, ls="--")
+                ax_c.annotate(name, (s, 0.02), xycoords=("data", "axes fraction"),
+                              fontsize=8, rotation=90, va="bottom", ha="right")
+                previous = stage
+        ax_c.set_ylabel("curriculum: widest\ngoal distance (rad)")
+        ax_c.grid(alpha=0.3)
+    axes[-1].set_xlabel("environment steps")
     if title:
         fig.suptitle(title)
     fig.tight_layout()

@@ -25,6 +25,7 @@ from ..config import Options
 from ..contracts import StateLayout, Task
 from ..errors import UserError
 from . import quat
+from .curriculum import GoalLevel, resting_orientation, sample_goal_near
 
 
 class InHandTaskOptions(Options):
@@ -36,6 +37,7 @@ class InHandTaskOptions(Options):
         + rot_scale / (rot_dist(s', g) + rot_eps)
         + action_penalty_scale * |a|^2
         + action_smoothing_scale * |target(a) - q(s)|^2
+        + action_rate_scale * |a - prev_action(s)|^2
         + reach_goal_bonus  [rot_dist(s', g) <= success_tolerance]
         + fall_penalty      [|p(s') - p_spawn| >= fall_distance]
     """
@@ -56,8 +58,15 @@ class InHandTaskOptions(Options):
     )
     action_smoothing_scale: float = Field(
         -0.01, description="Scale of |joint target - current joint position|^2 (rad^2), the "
-        "paper's action-smoothing term; no value given there, -0.01 after DeXtreme's "
-        "actionDeltaPenaltyScale (AllegroHandDextremeManualDR).",
+        "paper's action-smoothing term. The paper gives no value; -0.01 is DeXtreme's "
+        "actionDeltaPenaltyScale (AllegroHandDextremeManualDR), which there weighs a "
+        "different quantity, |target_t - target_(t-1)|^2: that one is action_rate_scale.",
+    )
+    action_rate_scale: float = Field(
+        0.0, le=0, description="Scale of |a - previous action|^2 (actions in [-1, 1]), the "
+        "action-rate penalty of IsaacLab's and DeXtreme's hand tasks; the previous action "
+        "is part of the state, so imagined transitions are scored the same way. 0: off "
+        "(the paper has no such term).",
     )
     reach_goal_bonus: float = Field(
         250.0, description="Bonus when the goal is reached (IsaacGymEnvs reachGoalBonus 250)."
@@ -78,6 +87,11 @@ class InHandTaskOptions(Options):
     goal_mode: Literal["any", "vertical"] = Field(
         "any", description="'any': uniform random goal orientations (paper); 'vertical': "
         "spawn and goals rotated about the vertical axis only (easier).",
+    )
+    spawn_mode: Literal["uniform", "resting"] = Field(
+        "uniform", description="'uniform': the object spawns at an orientation drawn like "
+        "a goal (paper; a tilted cube topples in its first second); 'resting': a face of "
+        "its bounding box down under a random yaw, so it lies still.",
     )
     include_angular_velocity: bool = Field(
         False, description="Add the object's angular velocity (rad/s) to the state "
@@ -171,6 +185,7 @@ class InHandTask(Task):
         self._jp = s["joint_pos"]
         self._pos = s["object_pos"]
         self._quat = s["object_quat"]
+        self._prev = s["prev_action"]
         self._lower = lo
         self._upper = hi
         self._spawn = spawn
@@ -206,11 +221,6 @@ class InHandTask(Task):
         if index is not None:
             a = a.index_select(-1, index)
         return mid + a * half_range
-
-    def action_of_targets(self, targets: torch.Tensor) -> torch.Tensor:
-        """The inverse of :meth:`joint_targets` for one action per joint ``[B, J]``."""
-        mid, half_range, _spawn, _index = self._constants(targets)
-        return ((targets - mid) / half_range.clamp_min(1e-9)).clamp(-1.0, 1.0)
 
     def goal_distance(self, state: torch.Tensor) -> torch.Tensor:
         """Distance (m) of the object from the spawn point ``[B]``."""
@@ -266,6 +276,9 @@ class InHandTask(Task):
             r = r + o.action_penalty_scale * (action * action).sum(dim=-1)
         if o.action_smoothing_scale != 0.0:
             r = r + o.action_smoothing_scale * (gap * gap).sum(dim=-1)
+        if o.action_rate_scale != 0.0:
+            change = action - state[..., self._prev]
+            r = r + o.action_rate_scale * (change * change).sum(dim=-1)
         r = r + success.to(r.dtype) * o.reach_goal_bonus
         if o.fall_penalty != 0.0:
             r = r + fallen.to(r.dtype) * o.fall_penalty
@@ -294,6 +307,34 @@ class InHandTask(Task):
         axis = torch.zeros(n, 3, dtype=torch.float64)
         axis[:, 2] = 1.0
         return quat.from_axis_angle(axis, angle).float()
+
+    def sample_spawn(self, generator: torch.Generator | None = None) -> torch.Tensor:
+        """The object's orientation at the start of an episode, under ``spawn_mode``: ``[4]``."""
+        if self.options.spawn_mode == "resting":
+            return resting_orientation(generator)
+        return self.sample_orientations(1, generator)[0]
+
+    def sample_goal(self, current: torch.Tensor, level: GoalLevel | None = None,
+                    generator: torch.Generator | None = None, tries: int = 64) -> torch.Tensor:
+        """A new goal for an object at orientation ``current`` ``[4]``: ``[4]`` float32.
+
+        With ``level`` (a curriculum's), a goal near ``current``
+        (:func:`~lookahead_cli.task.curriculum.sample_goal_near`); without, one drawn under
+        ``goal_mode``. Either way a draw within ``success_tolerance`` of ``current`` is
+        drawn again (up to ``tries`` times), so that no goal counts as reached the moment
+        it appears.
+        """
+        tol = self.options.success_tolerance
+        cur = current.reshape(1, 4).float()
+        goal = cur[0]
+        for _ in range(tries):
+            if level is None:
+                goal = self.sample_orientations(1, generator)[0]
+            else:
+                goal = sample_goal_near(cur[0], level, generator)
+            if float(quat.rotation_distance(cur, goal.reshape(1, 4))[0]) > tol:
+                break
+        return goal
 
     def describe(self) -> dict[str, Any]:
         """The task options and layout (JSON-friendly)."""

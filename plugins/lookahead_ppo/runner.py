@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lookahead_cli.contracts import TrainContext, VectorEnv
+from lookahead_cli.contracts import CurriculumEnv, TrainContext, VectorEnv
 from lookahead_cli.errors import UserError
 
 from . import checkpoint as ckpt
@@ -158,7 +158,10 @@ class OnPolicyRunner:
         return {"step": self.step, "iteration": self.iteration, "learning_rate": self.ppo.lr,
                 "best_score": self.best_score if math.isfinite(self.best_score) else None,
                 "seed": int(self.ctx.seed), "episodes": self.episodes.to_json(),
-                "num_envs": self.env.num_envs}
+                "num_envs": self.env.num_envs, "curriculum": self._curriculum_state()}
+
+    def _curriculum_state(self) -> dict[str, Any]:
+        return self.env.curriculum_state() if isinstance(self.env, CurriculumEnv) else {}
 
     def save_checkpoint(self, name: str) -> Path:
         """Write checkpoint ``name`` under ``<run>/checkpoints``."""
@@ -195,6 +198,8 @@ class OnPolicyRunner:
         best = trainer.get("best_score")
         self.best_score = float(best) if best is not None else -math.inf
         self.episodes.load_json(trainer.get("episodes", {}))
+        if isinstance(self.env, CurriculumEnv):
+            self.env.load_curriculum_state(trainer.get("curriculum") or {})
         self.last_saved = (Path(directory), self.step)
 
     def _diverged(self, exc: NonFiniteLoss) -> UserError:
@@ -257,6 +262,8 @@ class OnPolicyRunner:
             metrics["iteration"] = float(self.iteration)
             metrics["steps_per_s"] = (self.step - step0) / max(elapsed, 1e-9)
             metrics["sim_fraction"] = self.sim_seconds / max(elapsed, 1e-9)
+            if isinstance(env, CurriculumEnv):
+                metrics.update(env.curriculum_metrics())
             ctx.log(self.step, metrics)
             self._periodic_saves(done=self.step >= ctx.total_steps)
         return "finished"

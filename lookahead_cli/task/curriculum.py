@@ -1,0 +1,242 @@
+"""Goal curricula for the in-hand task: goals near the object's orientation, widening.
+
+A goal far from the object earns almost no shaped reward (the slope of
+``1 / (rot + eps)`` is 0.23 per rad at 2 rad against 11 per rad at 0.2 rad), so a policy
+that starts from random goals rarely sees the bonus. A curriculum draws each goal at an
+angular distance of at most ``max_angle`` from the object's orientation at the moment the
+goal is drawn, and widens ``max_angle`` as the share of goals reached rises. Stages change
+the family of rotations: ``yaw`` (about the world's vertical axis: the object stays on
+the face it rests on), ``face_down`` (a roll onto a neighbouring face, then a yaw), and
+``any`` (a rotation about a uniformly drawn axis; at ``max_angle = pi`` this is the
+paper's uniform goal on SO(3)).
+
+The curriculum's bookkeeping (:class:`GoalCurriculum`) is plain Python, fed with the
+outcome of every goal a vector environment saw (reached, or abandoned when its episode
+ended), so that the level is the same whatever the number of worker processes. Its state
+is a small JSON-friendly dict the trainer keeps in its checkpoints.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import torch
+from pydantic import Field, model_validator
+
+from ..config import Options
+from . import quat
+
+Stage = Literal["yaw", "face_down", "any"]
+
+
+class GoalCurriculumOptions(Options):
+    """A goal curriculum: stages of goal families, each widening in angle."""
+
+    enabled: bool = Field(
+        False, description="Draw goals by the curriculum (False: the task's goal_mode)."
+    )
+    stages: list[Stage] = Field(
+        ["yaw", "face_down", "any"], min_length=1,
+        description="Goal families in order: 'yaw' (about the vertical axis), 'face_down' "
+        "(a quarter turn onto a neighbouring face, then a yaw), 'any' (about a uniform "
+        "axis; uniform on SO(3) once max_angle reaches pi).",
+    )
+    start_angle: float = Field(
+        0.4, gt=0, le=math.pi, description="Largest goal distance (rad) at the start of "
+        "each stage (the yaw or extra rotation beyond a face_down quarter turn).",
+    )
+    angle_step: float = Field(
+        0.2, gt=0, description="How much (rad) max_angle widens at each promotion."
+    )
+    min_angle: float = Field(
+        0.2, ge=0, description="Smallest goal distance (rad); kept above the task's "
+        "success_tolerance so that no goal is reached when it is drawn.",
+    )
+    promote_at: float = Field(
+        0.6, gt=0, le=1, description="Share of goals reached, over the last `window` "
+        "goals, at which max_angle widens (or, at pi, the next stage starts).",
+    )
+    window: int = Field(
+        256, gt=0, description="Goal outcomes (reached, or abandoned when an episode "
+        "ended) the share is computed over; the window restarts after a promotion.",
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> GoalCurriculumOptions:
+        if self.min_angle >= self.start_angle:
+            raise ValueError("curriculum.min_angle must be below start_angle")
+        return self
+
+
+@dataclass(frozen=True)
+class GoalLevel:
+    """Where a curriculum stands: the goal family and the widest goal distance (rad)."""
+
+    stage: Stage
+    max_angle: float
+    min_angle: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {"stage": self.stage, "max_angle": self.max_angle, "min_angle": self.min_angle}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> GoalLevel:
+        return cls(str(data["stage"]), float(data["max_angle"]),  # type: ignore[arg-type]
+                   float(data["min_angle"]))
+
+
+class GoalCurriculum:
+    """The curriculum's progress, fed with goal outcomes.
+
+    Args:
+        options: the curriculum's settings.
+    """
+
+    def __init__(self, options: GoalCurriculumOptions) -> None:
+        self.options = options
+        self.stage_index = 0
+        self.max_angle = options.start_angle
+        self.promotions = 0
+        self._outcomes: deque[bool] = deque(maxlen=options.window)
+        self.goals_seen = 0
+
+    @property
+    def level(self) -> GoalLevel:
+        """The goal family and distances now in force."""
+        o = self.options
+        return GoalLevel(o.stages[self.stage_index], self.max_angle, o.min_angle)
+
+    @property
+    def finished(self) -> bool:
+        """Whether the last stage is at its widest (nothing left to widen)."""
+        return (self.stage_index == len(self.options.stages) - 1
+                and self.max_angle >= math.pi)
+
+    @property
+    def success_share(self) -> float:
+        """Share of the goals in the window that were reached (NaN when empty)."""
+        if not self._outcomes:
+            return math.nan
+        return sum(self._outcomes) / len(self._outcomes)
+
+    def record(self, reached: int, abandoned: int) -> bool:
+        """Add goal outcomes; returns whether the level changed.
+
+        Args:
+            reached: goals reached in the step(s) being recorded.
+            abandoned: goals whose episode ended before they were reached.
+        """
+        self._outcomes.extend([True] * int(reached) + [False] * int(abandoned))
+        self.goals_seen += int(reached) + int(abandoned)
+        o = self.options
+        if (self.finished or len(self._outcomes) < o.window
+                or self.success_share < o.promote_at):
+            return False
+        if self.max_angle >= math.pi:
+            self.stage_index += 1
+            self.max_angle = o.start_angle
+        else:
+            self.max_angle = min(math.pi, self.max_angle + o.angle_step)
+        self.promotions += 1
+        self._outcomes.clear()
+        return True
+
+    def metrics(self) -> dict[str, float]:
+        """Numbers for ``metrics.jsonl`` and the learning curve."""
+        return {"curriculum_stage": float(self.stage_index),
+                "curriculum_max_angle": float(self.max_angle),
+                "curriculum_goal_share": float(self.success_share)}
+
+    def state_dict(self) -> dict[str, Any]:
+        """JSON-friendly state, for checkpoints."""
+        return {"stage_index": self.stage_index, "max_angle": self.max_angle,
+                "promotions": self.promotions, "goals_seen": self.goals_seen,
+                "outcomes": [bool(v) for v in self._outcomes]}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict`'s output."""
+        stage = int(state["stage_index"])
+        if not 0 <= stage < len(self.options.stages):
+            raise ValueError(f"curriculum stage {stage} is not one of this run's "
+                             f"{len(self.options.stages)} stages")
+        self.stage_index = stage
+        self.max_angle = float(state["max_angle"])
+        self.promotions = int(state["promotions"])
+        self.goals_seen = int(state["goals_seen"])
+        self._outcomes.clear()
+        self._outcomes.extend(bool(v) for v in state["outcomes"])
+
+
+# ---------------------------------------------------------------------- goal sampling
+
+_Z = (0.0, 0.0, 1.0)
+
+
+def _about(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    return quat.from_axis_angle(axis.reshape(1, 3), angle.reshape(1))[0]
+
+
+def _signed_band(level: GoalLevel, generator: torch.Generator | None) -> torch.Tensor:
+    """An angle with ``min_angle <= |angle| <= max_angle``, uniform in magnitude."""
+    u = torch.rand(2, generator=generator, dtype=torch.float64)
+    hi = min(level.max_angle, math.pi)
+    lo = min(level.min_angle, hi)
+    magnitude = lo + u[0] * (hi - lo)
+    return torch.where(u[1] < 0.5, -magnitude, magnitude)
+
+
+def sample_goal_near(current: torch.Tensor, level: GoalLevel,
+                     generator: torch.Generator | None = None) -> torch.Tensor:
+    """One goal ``(x, y, z, w)`` for an object at orientation ``current`` ``[4]``.
+
+    ``yaw``: ``rot_z(d) * current`` with ``min_angle <= |d| <= max_angle``;
+    ``face_down``: a quarter turn about one of the object's two most nearly horizontal
+    body axes (rolling a resting box onto a neighbouring face), then a yaw with
+    ``|d| <= max_angle``;
+    ``any``: ``rot_u(d) * current`` about a uniform axis ``u``; uniform on SO(3) once
+    ``max_angle >= pi``. Angles are drawn in float64, the goal returned in float32.
+    """
+    cur = quat.normalize(current.to(torch.float64).reshape(4))
+    z = torch.tensor(_Z, dtype=torch.float64)
+    if level.stage == "yaw":
+        rot = _about(z, _signed_band(level, generator))
+    elif level.stage == "face_down":
+        u = torch.rand(3, generator=generator, dtype=torch.float64)
+        # roll over an edge: a quarter turn about one of the two most nearly horizontal
+        # body axes (for a box resting on a face, its two horizontal axes)
+        body = quat.rotate(cur.expand(3, 4), torch.eye(3, dtype=torch.float64))
+        flattest = torch.argsort(body[:, 2].abs())[:2]
+        axis = body[flattest[int(u[0] * 2) % 2]].clone()
+        axis[2] = 0.0
+        axis = axis / torch.linalg.vector_norm(axis).clamp_min(1e-12)
+        turn = math.pi / 2 if float(u[1]) < 0.5 else -math.pi / 2
+        quarter = _about(axis, torch.tensor(turn, dtype=torch.float64))
+        yaw = (2.0 * u[2] - 1.0) * min(level.max_angle, math.pi)
+        rot = quat.multiply(_about(z, yaw), quarter)
+    else:
+        if level.max_angle >= math.pi:
+            return quat.random_uniform(1, generator)[0]
+        axis = torch.randn(3, generator=generator, dtype=torch.float64)
+        axis = axis / torch.linalg.vector_norm(axis).clamp_min(1e-12)
+        rot = _about(axis, _signed_band(level, generator))
+    return quat.normalize(quat.multiply(rot, cur)).float()
+
+
+def resting_orientation(generator: torch.Generator | None = None) -> torch.Tensor:
+    """An orientation whose body axes are aligned with the world's, under a random yaw.
+
+    One of the 6 faces of the object's bounding box points down (each equally likely),
+    then a uniform rotation about the vertical axis: a box resting on a face. ``[4]``.
+    """
+    u = torch.rand(2, generator=generator, dtype=torch.float64)
+    face = int(u[0] * 6) % 6
+    half = math.sqrt(0.5)
+    # rotations taking body -z, +z, -x, +x, -y, +y onto world -z (the face on the palm)
+    faces = ((0.0, 0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0), (0.0, half, 0.0, half),
+             (0.0, -half, 0.0, half), (half, 0.0, 0.0, half), (-half, 0.0, 0.0, half))
+    down = torch.tensor(faces[face], dtype=torch.float64)
+    yaw = _about(torch.tensor(_Z, dtype=torch.float64), (2.0 * u[1] - 1.0) * math.pi)
+    return quat.normalize(quat.multiply(yaw, down)).float()

@@ -1,0 +1,66 @@
+"""train-policy with the goal curriculum: logged, checkpointed, continued on --resume."""
+
+from __future__ import annotations
+
+import json
+
+from typer.testing import CliRunner
+
+from lookahead_cli.cli import app
+
+runner = CliRunner()
+
+# a window of 4 goals and a low bar promote within the few episodes of a tiny run
+HAND = ["--object", "cube", "--num-envs", "2", "--json",
+        "--set", "policy.options.trunk_units=[16]", "--set", "policy.options.horizon_length=16",
+        "--set", "policy.options.save_last_every=1", "--set", "keep_transitions=false",
+        "--set", "sim.options.task.max_episode_steps=8",
+        "--set", "curriculum.enabled=true", "--set", "curriculum.window=2",
+        "--set", "curriculum.promote_at=0.01", "--set", "curriculum.start_angle=0.4"]
+
+
+def _rows(run):
+    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+def _trainer(run):
+    return json.loads((run / "checkpoints" / "last" / "trainer.json").read_text())
+
+
+def test_curriculum_is_logged_checkpointed_and_resumed(tmp_path):
+    run = tmp_path / "run"
+    result = runner.invoke(app, ["train-policy", *HAND, "--steps", "96", "--run-dir", str(run)])
+    assert result.exit_code == 0, result.output
+    rows = _rows(run)
+    assert all("curriculum_max_angle" in r and "curriculum_stage" in r for r in rows)
+    saved = _trainer(run)["curriculum"]
+    assert saved["goals_seen"] > 0 and saved["max_angle"] == rows[-1]["curriculum_max_angle"]
+    # the config records the curriculum as a training setting, not as the task's
+    config = (run / "config.yaml").read_text()
+    assert "curriculum:" in config and "enabled: true" in config
+    result = runner.invoke(app, ["train-policy", "--resume", str(run), "--steps", "128",
+                                 "--json"])
+    assert result.exit_code == 0, result.output
+    resumed = _trainer(run)["curriculum"]
+    # the resumed run counted on from the saved curriculum, not from a fresh one
+    assert resumed["goals_seen"] > saved["goals_seen"]
+    assert resumed["promotions"] >= saved["promotions"]
+    first_new = [r for r in _rows(run) if r["step"] > 96][0]
+    assert first_new["curriculum_max_angle"] >= saved["max_angle"]
+
+
+def test_a_curriculum_on_a_simulator_without_one_is_a_one_line_error(tmp_path):
+    result = runner.invoke(app, ["train-policy", "--sim", "gym", "--steps", "32",
+                                 "--num-envs", "1", "--set", "curriculum.enabled=true",
+                                 "--run-dir", str(tmp_path / "run")])
+    assert result.exit_code == 2
+    assert "offers no goal curriculum" in result.output
+    assert "Traceback" not in result.output
+
+
+def test_a_curriculum_whose_goals_count_as_reached_at_once_is_refused(tmp_path):
+    result = runner.invoke(app, ["train-policy", *HAND, "--steps", "32",
+                                 "--set", "curriculum.min_angle=0.05",
+                                 "--run-dir", str(tmp_path / "run")])
+    assert result.exit_code == 2
+    assert "must exceed the task's success_tolerance" in result.output

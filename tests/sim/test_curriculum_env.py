@@ -1,0 +1,111 @@
+"""The goal curriculum and resting spawns in the PyBullet vector env."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from lookahead_pybullet.options import PyBulletOptions
+from lookahead_pybullet.plugin import PyBulletSimulator
+
+from lookahead_cli.contracts import CurriculumEnv
+from lookahead_cli.task import quat
+from lookahead_cli.task.curriculum import GoalCurriculumOptions
+
+SIM = PyBulletSimulator()
+
+LOOSE = {"max_episode_steps": 10}
+CURRICULUM = GoalCurriculumOptions(enabled=True, window=4, start_angle=0.5, min_angle=0.3)
+#: a later level, loaded part way: goals up to 3 rad away
+WIDE = {"stage_index": 0, "max_angle": 3.0, "promotions": 5, "goals_seen": 0, "outcomes": []}
+
+
+def _hold(state: np.ndarray, env) -> np.ndarray:
+    """Actions that hold every joint where it is (the previous action)."""
+    return state[:, env.task.layout.slice("prev_action")].copy()
+
+
+def _distances(state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    return quat.rotation_distance(torch.from_numpy(state[:, 37:41].copy()),
+                                  torch.from_numpy(goal.copy())).numpy()
+
+
+def _run(workers: int, steps: int = 30):
+    env = SIM.make_env(PyBulletOptions(num_workers=workers, task=LOOSE), 4, seed=3)
+    assert isinstance(env, CurriculumEnv)
+    env.set_curriculum(CURRICULUM)
+    state, goal = env.reset(5)
+    first = _distances(state, goal)
+    rng = np.random.default_rng(0)
+    goals, outcomes, new = [], 0, []
+    for t in range(2 * steps):
+        if t == steps:
+            env.load_curriculum_state(WIDE)
+        res = env.step(rng.uniform(-1, 1, (4, env.task.action_size)).astype(np.float32))
+        goals.append(res.goal.copy())
+        done = res.terminated | res.truncated
+        if t >= steps:  # outcomes counted, and goals drawn at resets, after the change
+            outcomes += int(res.info["success"].sum() + (done & ~res.info["success"]).sum())
+            new.extend(_distances(res.state, res.goal)[done])
+    saved = env.curriculum_state()
+    env.close()
+    return first, np.stack(goals), np.array(new), outcomes, saved
+
+
+def test_curriculum_goals_follow_the_level_whatever_the_number_of_workers() -> None:
+    first_1, goals_1, new_1, outcomes_1, state_1 = _run(1)
+    first_2, goals_2, new_2, outcomes_2, state_2 = _run(2)
+    np.testing.assert_array_equal(goals_1, goals_2)
+    assert state_1 == state_2
+    # first goals: in the first level's band around the spawn orientation
+    assert first_1.min() >= CURRICULUM.min_angle - 1e-4
+    assert first_1.max() <= CURRICULUM.start_angle + 1e-4
+    # after the level changed, the workers drew goals in the wider band
+    assert len(new_1) >= 8 and new_1.max() > 1.0, new_1
+    assert new_1.min() >= CURRICULUM.min_angle - 1e-4 and new_1.max() <= 3.0 + 1e-4
+    # every goal's outcome was counted (reached, or abandoned when its episode ended)
+    assert state_1["goals_seen"] == outcomes_1 > 0
+
+
+def test_a_saved_curriculum_continues_in_a_new_env() -> None:
+    *_, saved = _run(1, steps=40)
+    env = SIM.make_env(PyBulletOptions(task=LOOSE), 4, seed=3)
+    env.set_curriculum(CURRICULUM)
+    env.load_curriculum_state(saved)
+    assert env.curriculum_state() == saved
+    env.close()
+
+
+def test_without_a_curriculum_the_env_reports_none() -> None:
+    env = SIM.make_env(PyBulletOptions(), 1, seed=0)
+    assert env.curriculum_state() == {} and env.curriculum_metrics() == {}
+    env.close()
+
+
+def _tilt_after(spawn_mode: str, steps: int = 60) -> np.ndarray:
+    """Rotation (rad) of the object over its first second, the hand held still."""
+    env = SIM.make_env(PyBulletOptions(task={"spawn_mode": spawn_mode}), 6, seed=2)
+    state, _ = env.reset(9)
+    q0 = torch.from_numpy(state[:, 37:41].copy())
+    hold = _hold(state, env)
+    for _ in range(steps):
+        res = env.step(hold)
+    env.close()
+    return quat.rotation_distance(q0, torch.from_numpy(res.state[:, 37:41].copy())).numpy()
+
+
+def test_resting_spawns_lie_still_where_uniform_spawns_topple() -> None:
+    resting, uniform = _tilt_after("resting"), _tilt_after("uniform")
+    assert float(resting.max()) < 0.15, resting
+    assert float(uniform.mean()) > 2 * float(resting.mean()) + 0.1, (uniform, resting)
+
+
+def test_no_goal_is_reached_the_step_it_is_drawn() -> None:
+    # vertical spawns and goals were drawn independently: 1 in 20 episodes began solved
+    opts = PyBulletOptions(task={"goal_mode": "vertical", "success_tolerance": 0.3})
+    env = SIM.make_env(opts, 8, seed=0)
+    for seed in range(6):
+        state, goal = env.reset(seed)
+        d = quat.rotation_distance(torch.from_numpy(state[:, 37:41].copy()),
+                                   torch.from_numpy(goal))
+        assert float(d.min()) > 0.3
+    env.close()

@@ -1,0 +1,156 @@
+"""The goal curriculum: promotion rule, saved state, goal distances, resting spawns."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from lookahead_cli.task import quat
+from lookahead_cli.task.curriculum import (
+    GoalCurriculum,
+    GoalCurriculumOptions,
+    GoalLevel,
+    resting_orientation,
+    sample_goal_near,
+)
+from lookahead_cli.task.inhand import InHandTask, InHandTaskOptions
+
+
+def _curriculum(**kw: object) -> GoalCurriculum:
+    return GoalCurriculum(GoalCurriculumOptions(enabled=True, **kw))
+
+
+def test_promotes_only_on_a_full_window_above_the_threshold() -> None:
+    c = _curriculum(window=10, promote_at=0.6, start_angle=0.4, angle_step=0.2)
+    assert not c.record(reached=5, abandoned=0)  # window not full
+    assert not c.record(reached=0, abandoned=5)  # full, share 0.5 < 0.6
+    assert c.level.max_angle == pytest.approx(0.4)
+    assert c.record(reached=7, abandoned=0)  # last 10: 2 misses, share 0.8
+    assert c.level.max_angle == pytest.approx(0.6)
+    assert math.isnan(c.success_share)  # the window restarts
+    assert c.promotions == 1
+
+
+def test_stages_follow_each_other_and_stop_at_the_last() -> None:
+    c = _curriculum(window=1, promote_at=1.0, start_angle=3.0, angle_step=1.0,
+                    stages=["yaw", "any"])
+    assert c.level.stage == "yaw"
+    assert c.record(1, 0) and c.level.max_angle == pytest.approx(math.pi)
+    assert c.record(1, 0) and c.level == GoalLevel("any", 3.0, c.options.min_angle)
+    assert c.record(1, 0) and c.finished
+    assert not c.record(1, 0)
+    assert c.level.stage == "any" and c.level.max_angle == pytest.approx(math.pi)
+
+
+def test_state_round_trip_continues_identically() -> None:
+    a = _curriculum(window=8, promote_at=0.5)
+    for reached, abandoned in [(3, 1), (2, 5), (4, 0), (1, 1)]:
+        a.record(reached, abandoned)
+    b = _curriculum(window=8, promote_at=0.5)
+    b.load_state_dict(a.state_dict())
+    assert b.state_dict() == a.state_dict()
+    for reached, abandoned in [(5, 0), (0, 3), (6, 1)]:
+        assert a.record(reached, abandoned) == b.record(reached, abandoned)
+    assert b.state_dict() == a.state_dict()
+
+
+def test_a_saved_stage_beyond_this_runs_stages_is_refused() -> None:
+    c = _curriculum(stages=["yaw"])
+    state = c.state_dict()
+    state["stage_index"] = 2
+    with pytest.raises(ValueError, match="stage 2"):
+        c.load_state_dict(state)
+
+
+def test_min_angle_must_be_below_start_angle() -> None:
+    with pytest.raises(ValueError, match="min_angle"):
+        GoalCurriculumOptions(min_angle=0.5, start_angle=0.4)
+
+
+@pytest.mark.parametrize("stage", ["yaw", "any"])
+def test_goals_lie_in_the_band_around_the_current_orientation(stage: str) -> None:
+    gen = torch.Generator().manual_seed(3)
+    level = GoalLevel(stage, 0.7, 0.2)  # type: ignore[arg-type]
+    current = quat.random_uniform(200, gen)
+    goals = torch.stack([sample_goal_near(q, level, gen) for q in current])
+    d = quat.rotation_distance(current, goals)
+    assert float(d.min()) >= 0.2 - 1e-5 and float(d.max()) <= 0.7 + 1e-5
+    assert float(d.max()) > 0.6 and float(d.min()) < 0.3  # the band is used, not one value
+
+
+def test_yaw_goals_keep_the_vertical_axis_of_the_object() -> None:
+    gen = torch.Generator().manual_seed(4)
+    current = quat.random_uniform(50, gen)
+    goals = torch.stack([sample_goal_near(q, GoalLevel("yaw", math.pi, 0.2), gen)
+                         for q in current])
+    up = torch.tensor([[0.0, 0.0, 1.0]]).expand(50, 3)
+    # the body axis that points up stays up: R_goal^T z == R_current^T z
+    body_up_cur = quat.rotate(quat.conjugate(current), up)
+    body_up_goal = quat.rotate(quat.conjugate(goals), up)
+    assert torch.allclose(body_up_cur, body_up_goal, atol=1e-5)
+
+
+def test_face_down_goals_are_quarter_turns_onto_another_face() -> None:
+    gen = torch.Generator().manual_seed(5)
+    level = GoalLevel("face_down", 0.0 + 1e-9, 0.0)
+    current = torch.stack([resting_orientation(gen) for _ in range(50)])
+    goals = torch.stack([sample_goal_near(q, level, gen) for q in current])
+    assert torch.allclose(quat.rotation_distance(current, goals),
+                          torch.full((50,), math.pi / 2), atol=1e-4)
+    # the goal still has a body axis pointing straight down: the object rests on a face
+    down = torch.tensor([[0.0, 0.0, -1.0]]).expand(50, 3)
+    body_down = quat.rotate(quat.conjugate(goals), down)
+    assert torch.allclose(body_down.abs().max(dim=-1).values, torch.ones(50), atol=1e-4)
+
+
+def test_any_at_pi_is_uniform_on_so3() -> None:
+    gen = torch.Generator().manual_seed(6)
+    level = GoalLevel("any", math.pi, 0.2)
+    current = quat.identity(1)[0]
+    goals = torch.stack([sample_goal_near(current, level, gen) for _ in range(4000)])
+    # under the uniform distribution on SO(3) the angle's mean is pi/2 + 2/pi = 2.207
+    mean = float(quat.rotation_distance(current.expand(4000, 4), goals).mean())
+    assert abs(mean - (math.pi / 2 + 2 / math.pi)) < 0.03
+
+
+def test_resting_orientations_have_a_body_axis_straight_down_and_cover_six_faces() -> None:
+    gen = torch.Generator().manual_seed(7)
+    qs = torch.stack([resting_orientation(gen) for _ in range(600)])
+    down = quat.rotate(quat.conjugate(qs), torch.tensor([[0.0, 0.0, -1.0]]).expand(600, 3))
+    assert torch.allclose(down.abs().max(dim=-1).values, torch.ones(600), atol=1e-5)
+    faces = {tuple(int(v) for v in row) for row in down.round()}
+    assert len(faces) == 6
+
+
+def _task(**kw: object) -> InHandTask:
+    return InHandTask(InHandTaskOptions(**kw), [-1.0] * 3, [1.0] * 3, 3, [0.0, 0.0, 0.0])
+
+
+def test_sample_goal_never_hands_out_a_reached_goal() -> None:
+    task = _task(goal_mode="vertical", success_tolerance=0.4)
+    gen = torch.Generator().manual_seed(8)
+    current = quat.identity(1)[0]
+    goals = torch.stack([task.sample_goal(current, None, gen) for _ in range(500)])
+    assert float(quat.rotation_distance(current.expand(500, 4), goals).min()) > 0.4
+
+
+def test_sample_goal_without_a_level_draws_as_goal_mode_does() -> None:
+    task = _task()
+    a, b = torch.Generator().manual_seed(9), torch.Generator().manual_seed(9)
+    current = torch.tensor([0.0, 0.0, 0.0, 1.0])
+    for _ in range(20):
+        assert torch.equal(task.sample_goal(current, None, a), task.sample_orientations(1, b)[0])
+
+
+def test_action_rate_term_weighs_the_change_from_the_previous_action() -> None:
+    base, rated = _task(), _task(action_rate_scale=-0.5)
+    layout = base.layout
+    state = torch.zeros(1, layout.size)
+    state[0, layout.slice("object_quat")] = torch.tensor([0.0, 0.0, 0.0, 1.0])
+    state[0, layout.slice("prev_action")] = torch.tensor([0.5, 0.0, -0.5])
+    action = torch.tensor([[0.0, 0.0, 0.5]])
+    goal = torch.tensor([[0.0, 0.0, 0.0, 1.0]])
+    gap = float(rated.reward(state, action, state, goal) - base.reward(state, action, state, goal))
+    assert gap == pytest.approx(-0.5 * (0.25 + 0.0 + 1.0))
