@@ -6,20 +6,20 @@ import typer
 
 from ..stages.sweep import cost as cost_stage
 from ..sweeps.grid import parse_grid, parse_names
-from . import bench_planner, bench_sim, bench_train
+from . import bench_learn, bench_planner, bench_sim, bench_train
 from .common import (
     ActuationOpt,
     ConfigOpt,
     DebugOpt,
     DeviceOpt,
     DynamicsRunOpt,
+    InheritedSimOpt,
     JsonOpt,
     PlannerOpt,
     PolicyRunOpt,
     RunDirOpt,
     SeedOpt,
     SetOpt,
-    SimOpt,
     session_from,
 )
 from .generalize import EpisodesOpt, NumEnvsOpt, ObjectsOpt
@@ -36,13 +36,14 @@ from .sweep_flags import (
     sweep_flags,
 )
 
-app = typer.Typer(help="Benchmarks that print figures: sim, train, planner, cost.",
+app = typer.Typer(help="Benchmarks that print figures: sim, train, planner, cost, learn.",
                   no_args_is_help=True, rich_markup_mode=None)
 
 
 app.command("sim")(bench_sim.sim)
 app.command("train")(bench_train.train)
 app.command("planner")(bench_planner.planner)
+app.command("learn")(bench_learn.learn)
 
 
 @app.command("cost")
@@ -62,7 +63,7 @@ def cost(
     address: AddressOpt = None,
     retries: RetriesOpt = None,
     config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, sim: SimOpt = None,
+    seed: SeedOpt = None, device: DeviceOpt = None, sim: InheritedSimOpt = None,
     planner: PlannerOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Seconds per step and runtime per success of PPO and PPO-MPC over (H, N, E).

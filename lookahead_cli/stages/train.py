@@ -21,7 +21,7 @@ from .. import checks, runs, training
 from .. import config as cfgmod
 from ..config import CommandConfig, PolicyChoice, SimulatorChoice
 from ..console import err_console
-from ..contracts import CurriculumEnv, VectorEnv
+from ..contracts import CurriculumEnv, TrainingOutcome, VectorEnv
 from ..errors import UserError
 from ..task.curriculum import GoalCurriculumOptions
 from .base import Layers, StageReport, finish_run, open_run
@@ -217,8 +217,9 @@ def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
         wall, sps = monitor.elapsed_s, monitor.steps_per_s
         last = dict(monitor.last)
     curve = monitor.plot()
-    status = getattr(policy, "status", None) or "finished"
-    steps_done = int(getattr(policy, "trained_steps", 0) or monitor.step)
+    outcome = policy if isinstance(policy, TrainingOutcome) else None
+    status = (outcome.status if outcome else None) or "finished"
+    steps_done = int((outcome.trained_steps if outcome else 0) or monitor.step)
     report: dict[str, Any] = {
         "status": status, "steps": steps_done, "start_step": start_step,
         "wall_s": wall, "steps_per_s": sps,

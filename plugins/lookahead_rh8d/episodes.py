@@ -16,6 +16,8 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from lookahead_cli.task.curriculum import GoalLevel
+
 from .actuation import build_task
 from .options import HandOptions
 
@@ -92,6 +94,8 @@ class EnvBatch:
         k = len(self.env_ids)
         layout = self.task.layout
         self.prev = layout.slice("prev_action")
+        self.quat = layout.slice("object_quat")
+        self.goal_level: GoalLevel | None = None
         self.state = np.zeros((k, layout.size), dtype=np.float32)
         self.goal = np.zeros((k, 4), dtype=np.float32)
         self.ep_return = np.zeros(k, dtype=np.float64)
@@ -119,14 +123,20 @@ class EnvBatch:
 
     # ------------------------------------------------------------------ episodes
 
+    def set_goal_level(self, level: GoalLevel | None) -> None:
+        """Draw later goals near the object under a curriculum ``level`` (``None``: the
+        task's ``goal_mode``)."""
+        self.goal_level = level
+
     def _new_goal(self, i: int) -> None:
-        self.goal[i] = self.task.sample_orientations(1, self._torch[i])[0].numpy()
+        current = torch.from_numpy(self.state[i, self.quat])
+        self.goal[i] = self.task.sample_goal(current, self.goal_level, self._torch[i]).numpy()
 
     def reset_one(self, i: int) -> None:
         """Start a new episode in environment ``i``: joints, object, goal, statistics."""
         o = self.options
         rng = self._np[i]
-        orientation = self.task.sample_orientations(1, self._torch[i])[0].double().numpy()
+        orientation = self.task.sample_spawn(self._torch[i]).double().numpy()
         q = np.zeros(len(self.lower))
         u = rng.random(len(self.pos_local))
         lo, hi = self.lower[self.pos_local], self.upper[self.pos_local]

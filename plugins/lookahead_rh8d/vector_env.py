@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 
 from lookahead_cli.contracts import StepResult, VectorEnv
+from lookahead_cli.errors import UserError
+from lookahead_cli.task.curriculum import GoalCurriculum, GoalCurriculumOptions, GoalLevel
 
 from .actuation import build_task
 from .episodes import EnvBatch, PhysicsBuilder
@@ -60,6 +62,9 @@ def _worker(conn: Any, builder: PhysicsBuilder, env_ids: list[int]) -> None:
                 conn.send(("ok", batch.step(arg[1], arg[0])))
             elif cmd == "reset":
                 conn.send(("ok", batch.reset(arg)))
+            elif cmd == "goal_level":
+                batch.set_goal_level(None if arg is None else GoalLevel.from_json(arg))
+                conn.send(("ok", None))
             elif cmd == "render":
                 conn.send(("ok", batch.render(*arg)))
             elif cmd == "close":
@@ -180,6 +185,65 @@ class HandVectorEnv(VectorEnv):
                 self.close()
                 raise
         self.action_size = self.task.action_size
+        self.curriculum: GoalCurriculum | None = None
+        self._level_changed = False
+
+    # ------------------------------------------------------------------ curriculum
+
+    def _push_goal_level(self) -> None:
+        level = None if self.curriculum is None else self.curriculum.level
+        if self._local is not None:
+            self._local.set_goal_level(level)
+        elif self._remotes:
+            self._gather("goal_level", [None if level is None else level.to_json()]
+                         * len(self._remotes))
+
+    def _record_goals(self, out: dict[str, np.ndarray]) -> None:
+        """Feed the step's goal outcomes to the curriculum; a new level reaches every
+        copy before the next step, so levels do not depend on the number of workers."""
+        if self.curriculum is None:
+            return
+        success, done = out["success"], out["terminated"] | out["truncated"]
+        if self.curriculum.record(int(success.sum()), int((done & ~success).sum())):
+            self._level_changed = True
+
+    def _send_goal_level(self) -> None:
+        """Send a changed level once no step is in flight (between whole steps)."""
+        if self._level_changed and not self._in_flight:
+            self._level_changed = False
+            self._push_goal_level()
+
+    def set_curriculum(self, options: GoalCurriculumOptions) -> None:
+        """Draw goals by a curriculum from now on (its first level at once).
+
+        Raises:
+            UserError: goals as near as ``min_angle`` would count as reached at once.
+        """
+        self._check_idle()
+        tolerance = self.task.options.success_tolerance
+        if options.min_angle <= tolerance:
+            raise UserError(f"curriculum.min_angle {options.min_angle} must exceed the "
+                            f"task's success_tolerance {tolerance}: a goal that near would "
+                            "count as reached when it is drawn")
+        self.curriculum = GoalCurriculum(options)
+        self._level_changed = True
+        self._send_goal_level()
+
+    def curriculum_state(self) -> dict[str, Any]:
+        """The goal curriculum's progress (empty without a curriculum), for checkpoints."""
+        return {} if self.curriculum is None else self.curriculum.state_dict()
+
+    def load_curriculum_state(self, state: dict[str, Any]) -> None:
+        """Continue a curriculum from :meth:`curriculum_state`'s output."""
+        if self.curriculum is None or not state:
+            return
+        self.curriculum.load_state_dict(state)
+        self._level_changed = True
+        self._send_goal_level()
+
+    def curriculum_metrics(self) -> dict[str, float]:
+        """The curriculum's stage, widest goal distance and share of goals reached."""
+        return {} if self.curriculum is None else self.curriculum.metrics()
 
     @property
     def num_workers(self) -> int:
@@ -217,11 +281,13 @@ class HandVectorEnv(VectorEnv):
             )
         if not self._seeded:
             self.reset()
+        self._send_goal_level()
         if self._local is not None:
             out = self._local.step(action)
         else:
             out = _merge(self._gather("step", [action[b[0]:b[-1] + 1]
                                                for b in self._blocks]))
+        self._record_goals(out)
         return _result(out)
 
     def row_groups(self, parts: int) -> list[np.ndarray]:
@@ -252,6 +318,7 @@ class HandVectorEnv(VectorEnv):
                              f"{self.action_size}) for group {group}")
         if not self._seeded:
             self.reset()
+        self._send_goal_level()
         if self._local is not None:
             self._pending_local = (group, action)
         else:
@@ -271,8 +338,11 @@ class HandVectorEnv(VectorEnv):
         if self._local is not None and self._pending_local is not None:
             _, action = self._pending_local
             self._pending_local = None
-            return _result(self._local.step(action, self._groups[group]))
-        return _result(_merge([r.recv() for r in self._remotes]))
+            out = self._local.step(action, self._groups[group])
+        else:
+            out = _merge([r.recv() for r in self._remotes])
+        self._record_goals(out)
+        return _result(out)
 
     def _check_idle(self) -> None:
         self._check_open()

@@ -64,3 +64,38 @@ def test_a_curriculum_whose_goals_count_as_reached_at_once_is_refused(tmp_path):
                                  "--run-dir", str(tmp_path / "run")])
     assert result.exit_code == 2
     assert "must exceed the task's success_tolerance" in result.output
+
+
+def test_benchmark_learn_evaluates_each_checkpoint_on_task_and_curriculum_goals(tmp_path):
+    run = tmp_path / "run"
+    result = runner.invoke(app, ["train-policy", *HAND, "--steps", "96", "--run-dir", str(run),
+                                 "--set", "policy.options.save_every=1"])
+    assert result.exit_code == 0, result.output
+    steps = sorted(int(p.name.removeprefix("step_")) for p in (run / "checkpoints").glob("step_*"))
+    assert steps == [32, 64, 96]
+    args = ["benchmark", "learn", str(run), "--episodes", "2", "--num-envs", "2", "--json"]
+    result = runner.invoke(app, [*args, "--every", "2", "--run-dir", str(tmp_path / "b1")])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    # every 2nd checkpoint counted back from the last
+    assert [r["step"] for r in report["rows"]] == [32, 96]
+    for row in report["rows"]:
+        assert 0 <= row["task"]["goals_per_episode"] and row["task"]["episode_length"] > 0
+        assert row["curriculum"]["stage_name"] == "yaw"
+    assert (tmp_path / "b1" / "learn.png").exists() and (tmp_path / "b1" / "learn.csv").exists()
+    cached = sorted(p.name for p in (run / "learn").glob("*.json"))
+    assert len(cached) == 2
+    # a second run with a budget reads the cache and evaluates nothing new
+    result = runner.invoke(app, [*args, "--budget", "64", "--run-dir", str(tmp_path / "b2")])
+    assert result.exit_code == 0, result.output
+    assert [r["step"] for r in json.loads(result.stdout)["rows"]] == [32, 64]
+    assert len(list((run / "learn").glob("*.json"))) == 3
+    again = runner.invoke(app, [*args, "--budget", "64", "--run-dir", str(tmp_path / "b3")])
+    assert json.loads(again.stdout)["rows"] == json.loads(result.stdout)["rows"]
+
+
+def test_benchmark_learn_refuses_a_directory_without_checkpoints(tmp_path):
+    (tmp_path / "x").mkdir()
+    result = runner.invoke(app, ["benchmark", "learn", str(tmp_path / "x")])
+    assert result.exit_code == 2
+    assert "checkpoints" in result.output and "Traceback" not in result.output
