@@ -17,7 +17,7 @@ documented sizes. The report names which was used.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Literal, Optional
+from typing import Annotated, Any, Literal
 
 import torch
 import typer
@@ -40,8 +40,9 @@ from .common import (
     err_console,
     session_from,
 )
+from .options import field_option, flags
 
-QUICK = {"trajectories": [256, 1024], "horizons": [2]}
+QUICK = {"trajectories": [256, 1024], "horizon": [2]}
 
 
 class BenchPlannerConfig(CommandConfig):
@@ -55,7 +56,7 @@ class BenchPlannerConfig(CommandConfig):
     dynamics: DynamicsChoice = Field(default_factory=DynamicsChoice, description="Dynamics "
                                      "plugin whose default model is timed.")
     trajectories: list[int] = Field([256, 1024, 4096], min_length=1, description="N values.")
-    horizons: list[int] = Field([2, 5, 20], min_length=1, description="H values.")
+    horizon: list[int] = Field([2, 5, 20], min_length=1, description="H values.")
     elites: int = Field(2, ge=1, description="E (paper: 2); capped at N.")
     envs: int = Field(1, ge=1, description="Real states planned for per decision.")
     bootstrap: Literal["after_horizon", "last_step"] = Field(
@@ -76,17 +77,19 @@ class BenchPlannerConfig(CommandConfig):
         "plugin loads.")
 
 
+TrajectoriesOpt = field_option(BenchPlannerConfig, "trajectories", "--trajectories",
+                               kind=list[int], note="Repeatable.")
+HorizonOpt = field_option(BenchPlannerConfig, "horizon", "--horizon", kind=list[int],
+                          note="Repeatable.")
+AutocastOpt = field_option(BenchPlannerConfig, "autocast", "--autocast")
+
+
 def planner(
     quick: Annotated[bool, typer.Option("--quick", help="Only N in {256, 1024} and H = 2.")]
     = False,
-    trajectories: Annotated[Optional[list[int]], typer.Option(
-        "--trajectories", help="N to measure; repeatable (default: 256 1024 4096).",
-        show_default=False)] = None,
-    horizon: Annotated[Optional[list[int]], typer.Option(
-        "--horizon", help="H to measure; repeatable (default: 2 5 20).",
-        show_default=False)] = None,
-    autocast: Annotated[Optional[str], typer.Option(
-        "--autocast", help="none, bf16 or both (default: none).", show_default=False)] = None,
+    trajectories: TrajectoriesOpt = None,
+    horizon: HorizonOpt = None,
+    autocast: AutocastOpt = None,
     policy_run: PolicyRunOpt = None, dynamics_run: DynamicsRunOpt = None,
     config: ConfigOpt = None, set_: SetOpt = None,
     json_out: JsonOpt = False, debug: DebugOpt = False,
@@ -95,12 +98,13 @@ def planner(
     session = session_from("benchmark-planner", config=config, set_=set_,
                            json_out=json_out, debug=debug)
     with session.guard():
-        flags: dict[str, Any] = {"autocast": autocast, "trajectories": trajectories or None,
-                                 "horizons": horizon or None}
+        given: dict[str, Any] = {"autocast": autocast, "trajectories": trajectories or None,
+                                 "horizon": horizon or None}
         if quick:
             for key, value in QUICK.items():
-                flags[key] = flags[key] or value
-        resolved = session.resolve(BenchPlannerConfig, flags=flags, load_plugins=False)
+                given[key] = given[key] or value
+        resolved = session.resolve(BenchPlannerConfig, flags=flags(
+            given, grid=("trajectories", "horizon")), load_plugins=False)
         cfg = resolved.config
         if cfg.device == "cuda":
             raise UserError("benchmark planner measures CPU threads; use --set device=cpu")
@@ -114,7 +118,7 @@ def planner(
                   "networks": networks, "rows": []}
         modes = ["none", "bf16"] if cfg.autocast == "both" else [cfg.autocast]
         for n in cfg.trajectories:
-            for h in cfg.horizons:
+            for h in cfg.horizon:
                 reference = None
                 for mode in modes:
                     row, details = _measure(cfg, task, policy, dynamics, n, h, mode, device)
@@ -168,12 +172,10 @@ def _networks(cfg: BenchPlannerConfig, policy_run: Path | None, dynamics_run: Pa
 
 def _default_policy(cfg: BenchPlannerConfig, task: Task, device: torch.device
                     ) -> tuple[Any, str]:
+    # A policy plugin builds networks only by training (its contract has no `create`):
+    # the benchmark times a stand-in shaped like the ppo plugin's default network.
     try:
-        _entry, factory, options = load_choice(cfg.policy, prefix="policy")
-        create = getattr(factory, "create", None)
-        if callable(create):
-            return (create(task.obs_size, task.action_size, options, device),
-                    f"{cfg.policy.name} plugin default network (untrained)")
+        load_choice(cfg.policy, prefix="policy")
         why = f"the {cfg.policy.name} plugin cannot build an untrained network"
     except UserError as exc:
         why = str(exc)
@@ -189,8 +191,6 @@ def _default_dynamics(cfg: BenchPlannerConfig, task: Task, device: torch.device
     try:
         _entry, factory, options = load_choice(cfg.dynamics, prefix="dynamics")
         model = factory.create(task.layout, task.action_size, options, device)
-        if hasattr(model, "eval") and callable(model.eval):
-            model.eval()
         return model, f"{cfg.dynamics.name} plugin default model (untrained)"
     except UserError as exc:
         sizes = tuple(cfg.standin_dynamics_units)

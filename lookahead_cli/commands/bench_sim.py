@@ -19,14 +19,15 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Annotated, Any, Optional
+from typing import Any
 
 import numpy as np
-import typer
 from pydantic import Field
 
 from ..config import CommandConfig, SimulatorChoice
+from ..contracts import RawStepRate, WorkerProcesses
 from .common import ConfigOpt, DebugOpt, JsonOpt, SetOpt, SimOpt, err_console, session_from
+from .options import field_option, flags
 
 TARGET_ONE_WORKER = 0.9
 TARGET_TWO_WORKERS = 1.8
@@ -46,15 +47,15 @@ class BenchSimConfig(CommandConfig):
                          "the best counts.")
 
 
+EnvsOpt = field_option(BenchSimConfig, "envs", "--envs")
+StepsOpt = field_option(BenchSimConfig, "steps", "--steps")
+RepeatsOpt = field_option(BenchSimConfig, "repeats", "--repeats")
+
+
 def sim(
-    envs: Annotated[Optional[int], typer.Option(
-        "--envs", help="Environments per measurement [default: 16].", show_default=False)] = None,
-    steps: Annotated[Optional[int], typer.Option(
-        "--steps", help="Timed control steps per measurement [default: 150].",
-        show_default=False)] = None,
-    repeats: Annotated[Optional[int], typer.Option(
-        "--repeats", help="Measurements of each figure, best counts [default: 3].",
-        show_default=False)] = None,
+    envs: EnvsOpt = None,
+    steps: StepsOpt = None,
+    repeats: RepeatsOpt = None,
     sim_name: SimOpt = None,
     config: ConfigOpt = None, set_: SetOpt = None,
     json_out: JsonOpt = False, debug: DebugOpt = False,
@@ -63,8 +64,8 @@ def sim(
     session = session_from("benchmark-sim", config=config, set_=set_, sim=sim_name,
                            json_out=json_out, debug=debug)
     with session.guard():
-        resolved = session.resolve(BenchSimConfig, flags={"envs": envs, "steps": steps,
-                                                          "repeats": repeats})
+        resolved = session.resolve(BenchSimConfig, flags=flags(
+            {"envs": envs, "steps": steps, "repeats": repeats}))
         cfg = resolved.config
         factory, options = resolved.factory("sim"), resolved.options("sim")
         report = _measure(cfg, factory, options)
@@ -75,7 +76,7 @@ def _measure(cfg: BenchSimConfig, factory: Any, options: Any) -> dict[str, Any]:
     task = factory.make_task(options)
     rng = np.random.default_rng(cfg.seed)
     actions = rng.uniform(-1.0, 1.0, (cfg.steps, cfg.envs, task.action_size)).astype(np.float32)
-    raw_hook = getattr(factory, "raw_steps_per_s", None)
+    raw_hook = factory.raw_steps_per_s if isinstance(factory, RawStepRate) else None
     envs: dict[int, Any] = {}
     startup: dict[int, float] = {}
     best: dict[str, float] = {}
@@ -91,7 +92,7 @@ def _measure(cfg: BenchSimConfig, factory: Any, options: Any) -> dict[str, Any]:
                 env.step(a)
             startup[workers] = time.perf_counter() - t
         for r in range(cfg.repeats):
-            if callable(raw_hook):
+            if raw_hook is not None:
                 _keep_best(best, "raw", raw_hook(options, cfg.envs, actions))
                 _keep_best(best, "raw_cpu", raw_hook(options, cfg.envs, actions,
                                                      clock=time.process_time))
@@ -169,7 +170,7 @@ def _process_cpu(pid: int) -> float | None:
 
 def _busiest_cpu_rate(env: Any, actions: np.ndarray, seed: int) -> float | None:
     """Steps per second if each worker and this process had a core of its own."""
-    pids = list(getattr(env, "worker_pids", []) or [])
+    pids = list(env.worker_pids) if isinstance(env, WorkerProcesses) else []
     if not pids or _process_cpu(pids[0]) is None:
         return None
     env.reset(seed=seed)

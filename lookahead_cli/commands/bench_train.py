@@ -19,14 +19,15 @@ from __future__ import annotations
 import tempfile
 import time
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Any
 
 import numpy as np
 import torch
-import typer
 from pydantic import Field
 
 from .. import checks, runs, training
+from ..contracts import TrainingOutcome
+from ..stages.train import TrainPolicyConfig
 from .common import (
     ConfigOpt,
     DebugOpt,
@@ -41,7 +42,7 @@ from .common import (
     err_console,
     session_from,
 )
-from .train_policy import TrainPolicyConfig
+from .options import field_option, flags
 
 
 class BenchTrainConfig(TrainPolicyConfig):
@@ -69,12 +70,14 @@ def _sim_rate(env: Any, steps: int, seed: int) -> float:
     return iters * n / (time.perf_counter() - t)
 
 
+StepsOpt = field_option(BenchTrainConfig, "steps", "--steps")
+NumEnvsOpt = field_option(BenchTrainConfig, "num_envs", "--num-envs")
+
+
 def train(
     object: ObjectOpt = None,
-    steps: Annotated[Optional[int], typer.Option("--steps", help="Training steps "
-                     "[default: 20000].", show_default=False)] = None,
-    num_envs: Annotated[Optional[int], typer.Option("--num-envs", help="Environment "
-                        "copies [default: 16].", show_default=False)] = None,
+    steps: StepsOpt = None,
+    num_envs: NumEnvsOpt = None,
     config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
     seed: SeedOpt = None, device: DeviceOpt = None, sim: SimOpt = None,
     policy: PolicyOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
@@ -85,8 +88,8 @@ def train(
                            seed=seed, device=device, json_out=json_out, debug=debug,
                            sim=sim, policy=policy)
     with session.guard():
-        resolved = session.resolve(BenchTrainConfig, flags={
-            "sim.options.object": object, "steps": steps, "num_envs": num_envs})
+        resolved = session.resolve(BenchTrainConfig, flags=flags({
+            "object": object, "steps": steps, "num_envs": num_envs}))
         cfg: BenchTrainConfig = resolved.config
         device_t = runs.resolve_device(cfg.device)
         if cfg.torch_threads:
@@ -187,7 +190,8 @@ def _bench(run: runs.RunDir, resolved: Any, cfg: BenchTrainConfig,
     total = end - t
     wall = total - inter.sim_seconds
     sim_sps = inter.sim_steps / inter.sim_seconds if inter.sim_seconds > 0 else warm
-    steps_done = int(getattr(policy, "trained_steps", 0) or monitor.step)
+    trained = policy.trained_steps if isinstance(policy, TrainingOutcome) else 0
+    steps_done = int(trained or monitor.step)
     train_sps = inter.rate(steps_done, end)
     last = monitor.last
     reward = last.get("episode_reward")

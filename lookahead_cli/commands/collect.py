@@ -15,12 +15,12 @@ from .common import (
     DebugOpt,
     DensityOpt,
     DeviceOpt,
+    InheritedSimOpt,
     JsonOpt,
     ObjectOpt,
     RunDirOpt,
     SeedOpt,
     SetOpt,
-    SimOpt,
     SizeOpt,
     session_from,
 )
@@ -54,7 +54,7 @@ def collect(
     merge: MergeOpt = None,
     force: ForceOpt = False,
     config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, sim: SimOpt = None,
+    seed: SeedOpt = None, device: DeviceOpt = None, sim: InheritedSimOpt = None,
     json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Collect a transition dataset (HDF5) with an exploratory policy.

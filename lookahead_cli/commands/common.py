@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import typer
+from pydantic import Field
 from rich.markdown import Markdown
 from rich.markup import escape
 
@@ -31,8 +32,30 @@ from .. import runs
 from ..console import err_console, out_console
 from ..errors import UserError
 from ..stages.base import Layers, StageReport, finish_run, open_run
+from .options import field_option
 
 # --------------------------------------------------------------------------- options
+
+
+class _Plugins(cfgmod.CommandConfig):
+    """The plugin choices of the commands, for the plugin flags' help."""
+
+    sim: cfgmod.SimulatorChoice = Field(default_factory=cfgmod.SimulatorChoice,
+                                        description="Simulator.")
+    policy: cfgmod.PolicyChoice = Field(default_factory=cfgmod.PolicyChoice,
+                                        description="Policy.")
+    dynamics: cfgmod.DynamicsChoice = Field(default_factory=cfgmod.DynamicsChoice,
+                                            description="Dynamics model.")
+    planner: cfgmod.PlannerChoice = Field(default_factory=cfgmod.PlannerChoice,
+                                          description="Planner.")
+
+
+class _Inherited(cfgmod.CommandConfig):
+    """A simulator laid over the policy run's (collect, plan-eval and the sweeps)."""
+
+    sim: cfgmod.SimOverride = Field(default_factory=cfgmod.SimOverride,
+                                    description="Simulator.")
+
 
 ConfigOpt = Annotated[
     Optional[list[Path]],
@@ -56,36 +79,20 @@ RunDirOpt = Annotated[
     typer.Option("--run-dir", help="Where this run writes (default: runs/<command>/<time>).",
                  show_default=False),
 ]
-SeedOpt = Annotated[
-    Optional[int], typer.Option("--seed", help="Random seed (default: config's seed, 0).",
-                                show_default=False)
-]
-DeviceOpt = Annotated[
-    Optional[str],
-    typer.Option("--device", help="auto, cpu or cuda (default: auto).", show_default=False),
-]
+SeedOpt = field_option(cfgmod.CommandConfig, "seed", "--seed")
+DeviceOpt = field_option(cfgmod.CommandConfig, "device", "--device")
 JsonOpt = Annotated[
     bool,
     typer.Option("--json", help="Print the report as one JSON object on stdout; "
                  "progress and logs go to stderr."),
 ]
 DebugOpt = Annotated[bool, typer.Option("--debug", help="Show tracebacks on errors.")]
-SimOpt = Annotated[
-    Optional[str],
-    typer.Option("--sim", help="Simulator plugin (default: pybullet).", show_default=False),
-]
-PolicyOpt = Annotated[
-    Optional[str],
-    typer.Option("--policy", help="Policy plugin (default: ppo).", show_default=False),
-]
-DynamicsOpt = Annotated[
-    Optional[str],
-    typer.Option("--dynamics", help="Dynamics-model plugin (default: mlp).", show_default=False),
-]
-PlannerOpt = Annotated[
-    Optional[str],
-    typer.Option("--planner", help="Planner plugin (default: lookahead).", show_default=False),
-]
+SimOpt = field_option(_Plugins, "sim.name", "--sim")
+#: ``--sim`` of the commands that take the policy run's simulator by default.
+InheritedSimOpt = field_option(_Inherited, "sim.name", "--sim")
+PolicyOpt = field_option(_Plugins, "policy.name", "--policy")
+DynamicsOpt = field_option(_Plugins, "dynamics.name", "--dynamics")
+PlannerOpt = field_option(_Plugins, "planner.name", "--planner")
 ObjectOpt = Annotated[
     Optional[str],
     typer.Option("--object", help="Object: cube, egg or parallelepiped (sets "

@@ -16,13 +16,13 @@ from .common import (
     DebugOpt,
     DeviceOpt,
     DynamicsRunOpt,
+    InheritedSimOpt,
     JsonOpt,
     PlannerOpt,
     PolicyRunOpt,
     RunDirOpt,
     SeedOpt,
     SetOpt,
-    SimOpt,
     session_from,
 )
 from .options import as_str, field_option, flags
@@ -69,7 +69,7 @@ def generalize(
     address: AddressOpt = None,
     retries: RetriesOpt = None,
     config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, sim: SimOpt = None,
+    seed: SeedOpt = None, device: DeviceOpt = None, sim: InheritedSimOpt = None,
     planner: PlannerOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """PPO against PPO-MPC as the object changes: the paper's generalization tables.

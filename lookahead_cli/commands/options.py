@@ -6,7 +6,8 @@ cannot disagree. :data:`FLAG_PATHS` is the one table of which config path a flag
 every command takes its flags' paths from it, so a shared flag (``--actuation``,
 ``--object``, ``--episodes``) sets the same field in every command. The sweep
 commands' grid flags (``--object A,B``, ``--density 0.5..32``, ``--horizon 1,2,5``)
-set the sweep's own grid fields, :data:`GRID_PATHS`.
+set the sweep's own grid fields, :data:`GRID_PATHS`, and their executor flags
+(``--executor``, ``--workers``, ``--address``, ``--retries``) the ``sweep`` section.
 """
 
 from __future__ import annotations
@@ -22,6 +23,12 @@ from pydantic_core import PydanticUndefined
 
 #: The config path each single-value flag sets, in every command that takes it.
 FLAG_PATHS: dict[str, str] = {
+    "seed": "seed",
+    "device": "device",
+    "sim": "sim.name",
+    "policy": "policy.name",
+    "dynamics": "dynamics.name",
+    "planner": "planner.name",
     "object": "sim.options.object",
     "actuation": "sim.options.actuation",
     "density": "sim.options.density",
@@ -43,6 +50,9 @@ FLAG_PATHS: dict[str, str] = {
     "workers": "workers",
     "timing_steps": "timing_steps",
     "video": "video",
+    "envs": "envs",
+    "repeats": "repeats",
+    "autocast": "autocast",
 }
 
 #: The config path of each grid flag of a sweep command (a list of values to sweep).
@@ -55,9 +65,9 @@ GRID_PATHS: dict[str, str] = {
     "elites": "elites",
 }
 
-#: (command's config model, config path, flag) of every option made by
+#: (command's config model, config path, flag, note) of every option made by
 #: :func:`field_option`, for the test that checks each against its field.
-DECLARED: list[tuple[type[BaseModel], str, str]] = []
+DECLARED: list[tuple[type[BaseModel], str, str, str]] = []
 
 
 def flags(names: dict[str, Any], grid: tuple[str, ...] = ()) -> dict[str, Any]:
@@ -138,7 +148,7 @@ def field_option(model: type[BaseModel], path: str, flag: str, kind: Any = None,
         note: text after the field's description (e.g. what the flag picks).
     """
     info = field_of(model, path)
-    DECLARED.append((model, path, flag))
+    DECLARED.append((model, path, flag, note))
     typ = kind if kind is not None else _scalar(info.annotation)
     return Annotated[Optional[typ], typer.Option(flag, help=help_of(info, note),
                                                  show_default=False)]

@@ -11,9 +11,7 @@ from ..reproduce.study import reproduce as study
 from .common import (
     ConfigOpt,
     DebugOpt,
-    DeviceOpt,
     JsonOpt,
-    SeedOpt,
     SetOpt,
     session_from,
 )
@@ -36,6 +34,11 @@ ShipToOpt = Annotated[Optional[Path], typer.Option(
 StudyDirOpt = Annotated[Optional[Path], typer.Option(
     "--run-dir", help="The study directory; the same one resumes the study (default: "
     "runs/reproduce/<profile name>).", show_default=False)]
+SeedOpt = Annotated[Optional[int], typer.Option(
+    "--seed", help="Seed of every stage (default: the profile's).", show_default=False)]
+DeviceOpt = Annotated[Optional[str], typer.Option(
+    "--device", help="auto, cpu or cuda for every stage (default: the profile's).",
+    show_default=False)]
 DryRunOpt = Annotated[bool, typer.Option(
     "--dry-run", help="Say which stages would run or be skipped, and why; run nothing.")]
 

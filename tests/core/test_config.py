@@ -111,3 +111,31 @@ def test_plugin_options_validated_and_filled(install_dist):
     assert str(err.value).startswith("sim.options.density: -1: ")
     with pytest.raises(UserError, match="sim.options.colour: unknown field"):
         resolve(Demo, None, ["sim.name=cfgsim", "sim.options.colour=red"])
+
+
+def test_the_users_simulator_settings_lie_over_the_trained_runs():
+    from lookahead_cli.config import SimOverride, lay_sim_over
+
+    trained = SimulatorChoice(name="pybullet", options={"object": "egg", "physics": {"a": 1,
+                                                                                    "b": 2}})
+    same = lay_sim_over(trained, SimOverride(options={"physics": {"b": 3}, "density": 2.0}))
+    assert same.name == "pybullet"
+    assert same.options == {"object": "egg", "physics": {"a": 1, "b": 3}, "density": 2.0}
+    assert trained.options["physics"] == {"a": 1, "b": 2}  # the trained run's is untouched
+    # another simulator starts from its own defaults, not the trained run's options
+    other = lay_sim_over(trained, SimOverride(name="mujoco", options={"density": 2.0}))
+    assert other.name == "mujoco" and other.options == {"density": 2.0}
+    # without a trained run: the default simulator
+    alone = lay_sim_over(None, SimOverride(options={"object": "cube"}))
+    assert alone.name == SimulatorChoice().name and alone.options == {"object": "cube"}
+
+
+def test_the_planner_inherits_the_policys_discount_unless_one_is_set():
+    from lookahead_cli.config import PlannerChoice, PolicyChoice, inherit_gamma
+
+    policy = PolicyChoice(name="ppo", options={"gamma": 0.95})
+    inherited = inherit_gamma(PlannerChoice(options={"horizon": 3}), policy)
+    assert inherited.options == {"horizon": 3, "gamma": 0.95}
+    mine = PlannerChoice(options={"gamma": 0.5})
+    assert inherit_gamma(mine, policy).options == {"gamma": 0.5}
+    assert inherit_gamma(PlannerChoice(), PolicyChoice(name="ppo")).options == {}
