@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..contracts import DynamicsModel, StateLayout
+from ..contracts import DynamicsModel, OnDevice, StateLayout
 from .reader import Split, TransitionDataset
 
 #: Units of the state components in reports.
@@ -128,8 +128,8 @@ def _predict(model: DynamicsModel, state: np.ndarray, action: np.ndarray,
     return model.predict(s, a).detach().float().cpu().numpy()
 
 
-def _device(model: Any) -> torch.device:
-    return torch.device(getattr(model, "device", "cpu"))
+def _device(model: DynamicsModel) -> torch.device:
+    return torch.device(model.device) if isinstance(model, OnDevice) else torch.device("cpu")
 
 
 def one_step_errors(model: DynamicsModel, split: Split, batch_size: int = 16384,

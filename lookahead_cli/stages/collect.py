@@ -98,7 +98,7 @@ def _collect(resolved: Resolved, pr: Any, run_dir: Path | None, force: bool) -> 
     if pr is not None:
         check_policy(pr.policy, factory.make_task(options))
     run = open_run(COMMAND, resolved, run_dir,
-                   tag=str(getattr(options, "object", "") or cfg.sim.name))
+                   tag=str(factory.describe(options).get("object") or cfg.sim.name))
     out = Path(cfg.out) if cfg.out is not None else run.file("transitions.h5")
     digest = run.add_input("policy", pr.weights) if pr is not None else ""
     device = runs.resolve_device(cfg.device)

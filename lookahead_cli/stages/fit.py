@@ -21,7 +21,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 from .. import registry, runs
 from ..config import CommandConfig, DynamicsChoice, Options, Resolved
 from ..console import err_console
-from ..contracts import TrainContext
+from ..contracts import EpochBudget, TrainContext
 from ..data import evaluation, report
 from ..data.reader import TransitionDataset, open_dataset
 from ..data.schema import check_layout
@@ -178,7 +178,7 @@ def _run(resolved: Resolved, cfg: FitDynamicsConfig, ds: TransitionDataset,
         "split": {**cfg.split.model_dump(), **splits.describe()}})
     err_console.print(f"dataset: {ds.num_transitions} transitions, {ds.num_episodes} "
                       f"episodes; layout {ds.layout.describe()}; {sim_check}", highlight=False)
-    epochs = int(getattr(options, "max_epochs", 0) or 0)  # a third-party plugin may lack it
+    epochs = int(options.max_epochs) if isinstance(options, EpochBudget) else 0
     with runs.StopFlag() as stop:
         with EpochMonitor(run, epochs, cfg.tensorboard) as monitor:
             ctx = TrainContext(run_dir=run.path, total_steps=epochs,

@@ -48,7 +48,7 @@ class TrainPolicyConfig(CommandConfig):
     torch_threads: int | None = Field(
         1, gt=0, description="torch intra-op threads of the learner process (None: torch's "
         "default, one per core). 1 on CPU: the simulator's workers and the learner take "
-        "turns, and a multi-threaded update on a shared machine ran 10x slower, measured.",
+        "turns for the cores.",
     )
     print_every_s: float = Field(30.0, gt=0, description="Seconds between progress lines "
                                  "when stderr is not a terminal (background runs).")
@@ -138,11 +138,11 @@ def train_policy(layers: Layers, run_dir: Path | None = None,
                           highlight=False, soft_wrap=True)
     try:
         report = _train(run, resolved, cfg, resume_from, start_step)
-    except UserError:
-        run.write_manifest("failed")
+    except KeyboardInterrupt:
+        run.write_manifest("interrupted")
         raise
     except BaseException:
-        run.write_manifest("interrupted")
+        run.write_manifest("failed")  # the reason: runs.recording_failures
         raise
     if report["status"] == "stopped":
         err_console.print(

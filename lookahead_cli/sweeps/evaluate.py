@@ -21,6 +21,7 @@ import torch
 from .. import checks
 from ..artifacts import load_dynamics_run, load_policy_run
 from ..config import PlannerChoice, SimulatorChoice
+from ..contracts import Discounted
 from ..errors import UserError
 from ..evaluation import (
     PlannerController,
@@ -84,7 +85,7 @@ def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tup
             planner = planner_factory.create(planner_opts, task, prun.policy, drun.model,
                                              device, int(config["seed"]))
             controllers.append(PlannerController(planner, "ppo-mpc"))
-            gamma = getattr(planner, "gamma", None)
+            gamma = float(planner.gamma) if isinstance(planner, Discounted) else None
         else:
             raise UserError(f"unknown method {method!r}; expected ppo or ppo-mpc")
     return sim_factory, sim_opts, controllers, gamma
