@@ -20,18 +20,15 @@ import numpy as np
 import pybullet as pb
 from lookahead_rh8d import rh8d
 from lookahead_rh8d.actuation import TENDONS, UNDER_POSITION_JOINTS
+from lookahead_rh8d.rh8d import GRAVITY, MOUNT_POSITION, MOUNT_QUAT
 from lookahead_rh8d.synergy import AdaptiveSynergy
 
 from .objects import ObjectAsset
 from .options import PyBulletOptions
 
-#: Base orientation that turns the palm up: forearm z -> world x, forearm y -> world -z.
-MOUNT_QUAT = (0.5, -0.5, 0.5, -0.5)
-#: Where the palm's surface centre sits in the base frame of the mounted hand.
-PALM_CENTRE_IN_BASE = (0.184 + 0.0375, 0.0, 0.015)
-#: Base position that puts the palm's surface centre at the world origin.
-MOUNT_POSITION = tuple(-v for v in PALM_CENTRE_IN_BASE)
-GRAVITY = -9.81
+__all__ = ["GRAVITY", "MOUNT_POSITION", "MOUNT_QUAT", "HandSim", "PyBulletBuilder",
+           "PyBulletPhysics"]
+
 #: Where renders show the goal orientation: a copy of the object floating beside the hand.
 GOAL_DISPLAY = (0.0, 0.085, 0.085)
 #: What the render camera looks at.

@@ -24,6 +24,16 @@ HALF_PI = 1.5708
 
 Vec3 = tuple[float, float, float]
 
+#: Base orientation ``(x, y, z, w)`` that turns the palm up: forearm z -> world x,
+#: forearm y -> world -z (both backends mount the hand so).
+MOUNT_QUAT = (0.5, -0.5, 0.5, -0.5)
+#: Where the palm's surface centre sits in the base frame of the mounted hand.
+PALM_CENTRE_IN_BASE = (0.184 + 0.0375, 0.0, 0.015)
+#: Base position that puts the palm's surface centre at the world origin.
+MOUNT_POSITION = tuple(-v for v in PALM_CENTRE_IN_BASE)
+#: Gravity along world z (m/s^2).
+GRAVITY = -9.81
+
 
 @dataclass(frozen=True)
 class Joint:

@@ -1,0 +1,102 @@
+"""Options of the MuJoCo simulator plugin (every field described)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from lookahead_rh8d.options import HandOptions
+from pydantic import Field
+
+
+class MuJoCoOptions(HandOptions):
+    """The hand, the object, the physics and the task of the ``mujoco`` simulator.
+
+    The object, actuation, density, size, reset and task options mean what they mean
+    for ``pybullet``; the physics and actuator options below are MuJoCo's own.
+    """
+
+    # ------------------------------------------------------------------ physics
+    timestep: float = Field(
+        1.0 / 240.0, gt=0, le=0.05, description="Physics substep (s); 1/240 s x 4 = 60 Hz "
+        "control, as PyBullet. 1/120 s x 2 is faster and still stable with the default "
+        "armature (docs/simulator.md).",
+    )
+    integrator: Literal["implicitfast", "implicit", "Euler", "RK4"] = Field(
+        "implicitfast", description="MuJoCo integrator; implicitfast treats the actuators' "
+        "damping implicitly, which the light phalanges need.",
+    )
+    solver: Literal["Newton", "CG", "PGS"] = Field(
+        "Newton", description="Constraint solver."
+    )
+    solver_iterations: int = Field(
+        50, ge=1, le=1000, description="Constraint-solver iterations per substep (Newton "
+        "converges in a few; this is a cap).",
+    )
+    cone: Literal["pyramidal", "elliptic"] = Field(
+        "pyramidal", description="Friction cone model (elliptic is closer to Coulomb, slower).",
+    )
+    impratio: float = Field(
+        1.0, gt=0, description="Ratio of frictional to normal constraint impedance (>1 "
+        "reduces slip with the elliptic cone).",
+    )
+    armature: float = Field(
+        1e-4, ge=0, description="Rotor inertia (kg m^2) added to every hand joint. The "
+        "distal phalanges weigh ~1e-6 kg m^2: without armature the servos diverge at "
+        "1/120 s (issue 15), and at 1e-5 a tendon-closed finger chatters 0.05 rad against "
+        "its limits at 1/240 s; 1e-4 settles it (and leaves the servos' step responses "
+        "as they were, tests/mujoco/test_calibration.py).",
+    )
+    friction: float = Field(
+        0.8, ge=0, description="Sliding friction between object and hand (the object's "
+        "coefficient wins the contact); atan(0.8) = 39 deg, as PyBullet's product 0.8 x 1.",
+    )
+    torsional_friction: float = Field(
+        0.005, ge=0, description="Torsional friction of the object's contacts (used with "
+        "condim 4 or 6 only)."
+    )
+    condim: Literal[3, 4, 6] = Field(
+        3, description="Contact dimensionality of the object: 3 sliding friction (as "
+        "PyBullet's defaults, no spinning or rolling friction), 4 adds torsional, 6 rolling.",
+    )
+    contact_timeconst: float = Field(
+        0.01, gt=0, description="Time constant (s) of the object's contacts (MuJoCo's solref; "
+        "at least twice the timestep). MuJoCo's default 0.02 lets the cube sink ~0.5 mm "
+        "into the palm; 0.01 about a quarter of that.",
+    )
+    limit_timeconst: float = Field(
+        0.0084, gt=0, description="Time constant (s) of the joint limits (solref; at least "
+        "twice the timestep): stiff enough that a tendon pulling a finger past full closure "
+        "overshoots its limits by less than 0.03 rad.",
+    )
+    gravity_compensation: bool = Field(
+        True, description="Cancel the hand links' own weight (MuJoCo's gravcomp), as "
+        "PyBullet's constraint motors hold the hand rigidly: without it the wrist servo "
+        "sags ~0.013 rad under the palm and fingers. The object always feels gravity.",
+    )
+    joint_damping_scale: float = Field(
+        0.0, ge=0, description="Multiplier of the table's joint damping (facts file). MuJoCo "
+        "integrates it implicitly, so it is stable, but 0 keeps the calibration of PyBullet, "
+        "where the servos' velocity gain does all the damping.",
+    )
+    # ------------------------------------------------------------------ position servos
+    position_kp: float = Field(
+        10.0, gt=0, description="Stiffness (N m/rad) of the finger and thumb position "
+        "servos; with the force limit and the 2 rad/s ramp it matches PyBullet's step "
+        "responses (tests/mujoco/test_calibration.py).",
+    )
+    position_kv: float = Field(
+        0.05, ge=0, description="Damping (N m s/rad) of the finger and thumb servos.",
+    )
+    wrist_kp: float = Field(
+        200.0, gt=0, description="Stiffness (N m/rad) of the wrist flexion servo (it carries "
+        "the palm and the fingers).",
+    )
+    wrist_kv: float = Field(
+        1.0, ge=0, description="Damping (N m s/rad) of the wrist flexion servo.",
+    )
+    # ------------------------------------------------------------------ tendons
+    tendon_joint_damping: float = Field(
+        0.03, ge=0, description="Damping (N m s/rad) of the tendon-driven joints (under "
+        "actuation), which settle a free finger at the synergy law's equilibrium; PyBullet "
+        "limits their speed to 6 rad/s instead.",
+    )

@@ -1,0 +1,216 @@
+"""Copies of the MuJoCo scene behind the shared ``HandPhysics`` protocol.
+
+One compiled ``MjModel`` serves every copy of a block; each copy is its own ``MjData``.
+A control step computes every copy's controls in one numpy expression, then per copy
+sets ``ctrl``, calls ``mj_step`` once for all substeps and copies ``qpos``/``qvel`` (and
+the servo setpoints) into preallocated arrays; the state rows are then assembled for the
+whole block at once. MuJoCo's quaternions are ``(w, x, y, z)``; the task's are
+``(x, y, z, w)``: :func:`to_task_quat` and :func:`to_mujoco_quat` are the one place
+that converts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .options import MuJoCoOptions
+from .scene import Scene, build_model
+
+#: Where renders show the goal orientation, and what the camera looks at (as PyBullet).
+GOAL_DISPLAY = (0.0, 0.085, 0.085)
+CAMERA_TARGET = (0.02, 0.02, 0.035)
+
+
+def to_task_quat(wxyz: np.ndarray) -> np.ndarray:
+    """MuJoCo ``(..., [w, x, y, z])`` as the task's ``(..., [x, y, z, w])``."""
+    return np.concatenate([wxyz[..., 1:4], wxyz[..., :1]], axis=-1)
+
+
+def to_mujoco_quat(xyzw: np.ndarray) -> np.ndarray:
+    """The task's ``(..., [x, y, z, w])`` as MuJoCo's ``(..., [w, x, y, z])``."""
+    return np.concatenate([xyzw[..., 3:4], xyzw[..., :3]], axis=-1)
+
+
+def rotation_matrix(xyzw: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion ``(x, y, z, w)``."""
+    x, y, z, w = (float(v) for v in xyzw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+class MuJoCoPhysics:
+    """``count`` copies of one MuJoCo scene.
+
+    Args:
+        options: the simulator options.
+        count: copies.
+        scene: a compiled scene to share (built from ``options`` when ``None``).
+    """
+
+    def __init__(self, options: MuJoCoOptions, count: int, scene: Scene | None = None) -> None:
+        self.options = o = options
+        self.scene = scene or build_model(options)
+        self.model = m = self.scene.model
+        self.datas = [mujoco.MjData(m) for _ in range(count)]
+        from lookahead_rh8d import rh8d
+
+        lower, upper = rh8d.joint_limits()
+        self.lower, self.upper = np.asarray(lower), np.asarray(upper)
+        self.pos_local = self.scene.servo_joints.copy()
+        geo = self.scene.geometry
+        self.spawn = np.array([0.0, 0.0, geo.half_height])
+        self.angular = o.task.include_angular_velocity
+        self._lo = self.lower[self.pos_local]
+        self._hi = self.upper[self.pos_local]
+        self._mid, self._half = (self._lo + self._hi) / 2.0, (self._hi - self._lo) / 2.0
+        self._dt = o.control_dt
+        self._vstep = o.max_joint_velocity * self._dt
+        self._nservo = len(self.pos_local)
+        self._nu = m.nu
+        # per-copy mirrors of the servo setpoints (the actuators' act), updated each step
+        self.setpoint = np.zeros((count, self._nservo))
+        self._qpos = np.zeros((count, m.nq))
+        self._qvel = np.zeros((count, m.nv))
+        self._renderer: mujoco.Renderer | None = None
+        self._substeps = o.substeps
+        self._obj_body = self.model.body("object").id
+
+    # ------------------------------------------------------------------ control
+
+    def controls(self, rows: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """``ctrl`` rows of one control step: each servo's setpoint velocity (the target
+        reached within the step, at most ``max_joint_velocity``) and, under-actuated,
+        the tendon motor positions."""
+        npos = self._nservo
+        target = self._mid + action[:, :npos] * self._half
+        delta = np.clip(target - self.setpoint[rows], -self._vstep, self._vstep)
+        ctrl = np.empty((len(rows), self._nu))
+        ctrl[:, :npos] = delta / self._dt
+        syn = self.scene.synergy
+        if syn is not None:
+            ctrl[:, npos:] = syn.motor_positions((action[:, npos:] + 1.0) * 0.5)
+        return ctrl
+
+    def step(self, rows: np.ndarray, action: np.ndarray, out: np.ndarray) -> None:
+        """One control step of copies ``rows``; their state rows into ``out``."""
+        ctrl = self.controls(rows, np.asarray(action, dtype=np.float64))
+        m, step, n = self.model, mujoco.mj_step, self._substeps
+        act = self.scene.servo_act
+        qpos, qvel, setpoint, datas = self._qpos, self._qvel, self.setpoint, self.datas
+        for j, i in enumerate(rows):
+            d = datas[i]
+            d.ctrl[:] = ctrl[j]
+            step(m, d, n)
+            qpos[i] = d.qpos
+            qvel[i] = d.qvel
+            setpoint[i] = d.act[act]
+        self._write(rows, out)
+
+    # ------------------------------------------------------------------ state
+
+    def _write(self, rows: np.ndarray, out: np.ndarray) -> None:
+        sc = self.scene
+        qpos, qvel = self._qpos[rows], self._qvel[rows]
+        n = len(sc.qpos)
+        out[:, :n] = qpos[:, sc.qpos]
+        out[:, n:2 * n] = qvel[:, sc.dof]
+        k, p, v = 2 * n, sc.obj_qpos, sc.obj_dof
+        out[:, k:k + 3] = qpos[:, p:p + 3]
+        out[:, k + 3:k + 7] = to_task_quat(qpos[:, p + 3:p + 7])
+        out[:, k + 7:k + 10] = qvel[:, v:v + 3]
+        if self.angular:
+            # free-joint angular velocity is in the body frame; the state's in the world's
+            for j, i in enumerate(rows):
+                rot = self.datas[i].xmat[self._obj_body].reshape(3, 3)
+                out[j, k + 10:k + 13] = rot @ qvel[j, v + 3:v + 6]
+
+    def read(self, i: int, out: np.ndarray) -> None:
+        """Copy ``i``'s physical state into ``out`` (one state row)."""
+        d = self.datas[i]
+        self._qpos[i] = d.qpos
+        self._qvel[i] = d.qvel
+        self._write(np.array([i]), out[None, :])
+
+    def reset(self, i: int, joint_pos: np.ndarray, obj_pos: np.ndarray,
+              obj_quat: np.ndarray) -> None:
+        """Copy ``i`` from scratch (``mj_resetData``: no warm start or contact carried
+        over from the last episode): joints at rest at ``joint_pos`` with the servos'
+        setpoints on them, the object at rest at ``obj_pos``, ``obj_quat``."""
+        m, d, sc = self.model, self.datas[i], self.scene
+        mujoco.mj_resetData(m, d)
+        d.qpos[sc.qpos] = joint_pos
+        p = sc.obj_qpos
+        d.qpos[p:p + 3] = obj_pos
+        d.qpos[p + 3:p + 7] = to_mujoco_quat(np.asarray(obj_quat, dtype=np.float64))
+        self.setpoint[i] = np.asarray(joint_pos)[self.pos_local]
+        d.act[sc.servo_act] = self.setpoint[i]
+        mujoco.mj_forward(m, d)
+
+    def lowest_point(self, quat: np.ndarray) -> float:
+        """How far below its centre the object reaches in orientation ``quat``."""
+        return float(self.scene.geometry.support(rotation_matrix(quat)[2]))
+
+    # ------------------------------------------------------------------ render
+
+    def render(self, i: int, width: int, height: int, goal: np.ndarray) -> np.ndarray:
+        """An RGB frame of copy ``i`` (MuJoCo's renderer; headless machines need
+        ``MUJOCO_GL=egl``). The goal is drawn as a frame of axes beside the hand.
+
+        Raises:
+            RuntimeError: no OpenGL context could be made.
+        """
+        if self._renderer is None or (self._renderer.width, self._renderer.height) != (
+                width, height):
+            try:
+                self._renderer = mujoco.Renderer(self.model, height, width)
+            except Exception as exc:
+                raise RuntimeError(
+                    f"MuJoCo cannot render here ({exc}); on a machine without a display "
+                    "set MUJOCO_GL=egl (or osmesa) before starting") from None
+        cam = mujoco.MjvCamera()
+        cam.lookat[:] = CAMERA_TARGET
+        cam.distance, cam.azimuth, cam.elevation = 0.32, 135.0, -30.0
+        r = self._renderer
+        r.update_scene(self.datas[i], camera=cam)
+        rot = rotation_matrix(goal)
+        scn = r.scene
+        for axis in range(3):
+            if scn.ngeom >= scn.maxgeom:
+                break
+            rgba = np.zeros(4, dtype=np.float32)
+            rgba[axis], rgba[3] = 0.9, 1.0
+            start = np.asarray(GOAL_DISPLAY, dtype=np.float64)
+            mujoco.mjv_initGeom(scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_CAPSULE,
+                                np.zeros(3), np.zeros(3), np.zeros(9), rgba)
+            mujoco.mjv_connector(scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_CAPSULE, 0.003,
+                                 start, start + 0.03 * rot[:, axis])
+            scn.ngeom += 1
+        return r.render().copy()
+
+    def close(self) -> None:
+        """Free the renderer (the data go with the object)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.datas = []
+
+
+@dataclass(frozen=True)
+class MuJoCoBuilder:
+    """Builds :class:`MuJoCoPhysics` blocks (picklable, for worker processes).
+
+    Attributes:
+        options: the simulator options.
+    """
+
+    options: MuJoCoOptions
+
+    def __call__(self, count: int) -> MuJoCoPhysics:
+        """``count`` copies of one compiled scene."""
+        return MuJoCoPhysics(self.options, count)

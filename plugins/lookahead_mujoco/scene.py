@@ -1,0 +1,187 @@
+"""The MuJoCo model of one scene: the committed hand MJCF plus what options decide.
+
+:func:`build_model` loads ``urdf/rh8dr_right.xml`` into an ``MjSpec`` and adds, from the
+options: the physics settings, armature and damping of the hand joints, the object (a
+free body with the shared geometry's mass and inertia, a box or the egg's convex mesh),
+and the actuators:
+
+- full actuation: one integrated-velocity servo per actuated joint. Its setpoint moves
+  toward the commanded target at no more than ``max_joint_velocity`` (the facts' 2 rad/s,
+  which PyBullet's motors enforce as their velocity limit) and the joint is pulled to the
+  setpoint with ``kp``/``kv`` under the force limit (1 N m fingers, 20 N m wrist);
+- under actuation: the same servos on wrist flexion and thumb abduction, and the adaptive
+  synergy law (:mod:`lookahead_rh8d.synergy`) in MuJoCo's own terms: one fixed tendon per
+  actuator, length ``L = sum_i R_i q_i``, pulled by a position actuator with stiffness
+  ``k_t`` toward the motor position ``theta`` and a force range of ``[0, inf)`` (a tendon
+  cannot push), joint springs ``K`` toward 0. ``tau = R^T k_t max(0, theta - L) - K q``
+  runs inside MuJoCo: no per-substep Python.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from lookahead_rh8d import objects, rh8d
+from lookahead_rh8d.actuation import TENDONS, UNDER_POSITION_JOINTS
+from lookahead_rh8d.synergy import AdaptiveSynergy
+
+from .mjcf import hand_mjcf_path
+from .options import MuJoCoOptions
+
+#: Name of the object's body (and its free joint).
+OBJECT = "object"
+_INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER,
+                "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+                "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+_SOLVERS = {"Newton": mujoco.mjtSolver.mjSOL_NEWTON, "CG": mujoco.mjtSolver.mjSOL_CG,
+            "PGS": mujoco.mjtSolver.mjSOL_PGS}
+_CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
+          "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+
+
+def synergy_of(options: MuJoCoOptions) -> AdaptiveSynergy:
+    """The synergy law of these options (the same object PyBullet builds)."""
+    names = tuple(n for t in TENDONS for n in t)
+    _, upper = rh8d.joint_limits(names)
+    return AdaptiveSynergy([t for t, joints in enumerate(TENDONS) for _ in joints], upper,
+                           options.tendon_stiffness, options.joint_stiffness,
+                           options.moment_arm, options.closure_margin)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A compiled model and where its parts are.
+
+    Attributes:
+        model: the compiled ``MjModel``.
+        geometry: the object's shared geometry.
+        qpos: qpos addresses of the 17 actuated joints, in state order.
+        dof: their qvel addresses.
+        obj_qpos: qpos address of the object's free joint (position, then ``w x y z``).
+        obj_dof: its qvel address (linear velocity in the world frame, then angular in
+            the body frame).
+        servo_joints: indices (into the 17) of the servo-driven joints, in action order.
+        servo_act: act addresses of their servos' setpoints.
+        num_tendons: tendon actuators (after the servos in ``ctrl``).
+        synergy: the tendon law (under actuation) or ``None``.
+    """
+
+    model: mujoco.MjModel
+    geometry: objects.ObjectGeometry
+    qpos: np.ndarray
+    dof: np.ndarray
+    obj_qpos: int
+    obj_dof: int
+    servo_joints: np.ndarray
+    servo_act: np.ndarray
+    num_tendons: int
+    synergy: AdaptiveSynergy | None
+
+
+def _first(current, value: float):
+    """``current`` (a joint's damping or stiffness: one coefficient in MuJoCo 4's
+    polynomial, a scalar before) with its linear coefficient set to ``value``."""
+    if np.ndim(current) == 0:
+        return float(value)
+    out = np.zeros(np.shape(current))
+    out[0] = value
+    return out
+
+
+def _add_object(spec: mujoco.MjSpec, o: MuJoCoOptions, geo: objects.ObjectGeometry) -> None:
+    body = spec.worldbody.add_body(name=OBJECT, pos=[0.0, 0.0, 0.1])
+    body.add_freejoint(name=OBJECT)
+    body.explicitinertial = True
+    body.mass = geo.mass
+    body.inertia = list(geo.inertia)
+    body.ipos = [0.0, 0.0, 0.0]
+    common = dict(friction=[o.friction, o.torsional_friction, 0.0001], condim=o.condim,
+                  contype=1, conaffinity=1, priority=1, rgba=[0.92, 0.92, 0.90, 1.0],
+                  solref=[max(o.contact_timeconst, 2.0 * o.timestep), 1.0])
+    if geo.name == "egg":
+        shape = objects.mesh("egg", o.size, o.density)
+        spec.add_mesh(name="egg", uservert=np.asarray(shape.vertices).ravel().tolist(),
+                      userface=np.asarray(shape.faces).ravel().tolist())
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="egg", **common)
+    else:
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(geo.half_extents), **common)
+
+
+def _servo(spec: mujoco.MjSpec, joint: str, kp: float, kv: float, force: float,
+           vmax: float, lower: float, upper: float) -> None:
+    act = spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    act.set_to_intvelocity(kp=kp, kv=kv)
+    act.actlimited = True
+    act.actrange = [lower, upper]
+    act.ctrllimited = True
+    act.ctrlrange = [-vmax, vmax]
+    act.forcelimited = True
+    act.forcerange = [-force, force]
+
+
+def build_model(options: MuJoCoOptions) -> Scene:
+    """The scene's compiled model for these options (object, actuation, physics)."""
+    o = options
+    spec = mujoco.MjSpec.from_file(str(hand_mjcf_path()))
+    opt = spec.option
+    opt.timestep = o.timestep
+    opt.integrator = _INTEGRATORS[o.integrator]
+    opt.solver = _SOLVERS[o.solver]
+    opt.iterations = o.solver_iterations
+    opt.cone = _CONES[o.cone]
+    opt.impratio = o.impratio
+    opt.gravity = [0.0, 0.0, rh8d.GRAVITY]
+    under = o.actuation == "under"
+    tendon_joints = {n for t in TENDONS for n in t} if under else set()
+    synergy = synergy_of(o) if under else None
+    for joint in spec.joints:
+        if joint.name not in rh8d.ACTUATED_JOINTS:
+            continue
+        joint.armature = o.armature
+        joint.solref_limit = [max(o.limit_timeconst, 2.0 * o.timestep), 1.0]
+        joint.solimp_limit = [0.95, 0.99, 0.001, 0.5, 2.0]
+        if joint.name in tendon_joints:
+            joint.damping = _first(joint.damping, o.tendon_joint_damping)
+            joint.stiffness = _first(joint.stiffness, o.joint_stiffness)
+            joint.springref = 0.0
+        else:
+            joint.damping = _first(joint.damping, o.joint_damping_scale * joint.damping[0])
+    if o.gravity_compensation:
+        for body in spec.bodies:
+            if body.name not in ("world", OBJECT):
+                body.gravcomp = 1.0
+    geo = objects.geometry(o.object, o.density, o.size)
+    _add_object(spec, o, geo)
+    lower, upper = rh8d.joint_limits()
+    servo_names = UNDER_POSITION_JOINTS if under else rh8d.ACTUATED_JOINTS
+    for name in servo_names:
+        k = rh8d.ACTUATED_JOINTS.index(name)
+        wrist = name == "wrist_flexion"
+        _servo(spec, name, o.wrist_kp if wrist else o.position_kp,
+               o.wrist_kv if wrist else o.position_kv,
+               o.wrist_force if wrist else o.finger_force, o.max_joint_velocity,
+               lower[k], upper[k])
+    if synergy is not None:
+        for t, joints in enumerate(TENDONS):
+            tendon = spec.add_tendon(name=f"tendon{t}")
+            for name in joints:
+                i = [n for tt in TENDONS for n in tt].index(name)
+                tendon.wrap_joint(name, float(synergy.r[i]))
+            act = spec.add_actuator(name=f"tendon{t}", target=f"tendon{t}",
+                                    trntype=mujoco.mjtTrn.mjTRN_TENDON)
+            act.set_to_position(kp=synergy.kt)
+            act.ctrllimited = True
+            act.ctrlrange = [0.0, float(synergy.theta_max[t])]
+            act.forcelimited = True
+            act.forcerange = [0.0, 1e6]
+    model = spec.compile()
+    qpos = np.array([model.joint(n).qposadr[0] for n in rh8d.ACTUATED_JOINTS])
+    dof = np.array([model.joint(n).dofadr[0] for n in rh8d.ACTUATED_JOINTS])
+    servo_act = np.array([model.actuator_actadr[model.actuator(n).id] for n in servo_names])
+    return Scene(model, geo, qpos, dof, int(model.joint(OBJECT).qposadr[0]),
+                 int(model.joint(OBJECT).dofadr[0]),
+                 np.array([rh8d.ACTUATED_JOINTS.index(n) for n in servo_names]),
+                 servo_act, len(TENDONS) if under else 0, synergy)
