@@ -562,6 +562,32 @@ class RawStepRate(Protocol):
         ...
 
 
+class Oracle(Protocol):
+    """The simulator itself as a transition function: every row's physics set from its
+    state, one control step run, the next state read (what :class:`TransitionOracle`
+    makes)."""
+
+    def next_states(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """Next states ``[B, S]`` float32 of states ``[B, S]`` and actions ``[B, A]``
+        (each row simulated from its state alone, rows independent)."""
+        ...
+
+    def close(self) -> None:
+        """Free the simulator."""
+        ...
+
+
+@runtime_checkable
+class TransitionOracle(Protocol):
+    """A simulator plugin whose physics can be set from a state row: the ``oracle``
+    dynamics plugin plans with the simulator itself (a perfect model, up to what the
+    state leaves out, such as contact caches)."""
+
+    def make_oracle(self, options: BaseModel) -> Oracle:
+        """An :class:`Oracle` of the task these options describe."""
+        ...
+
+
 @runtime_checkable
 class EpochBudget(Protocol):
     """Dynamics-plugin options that bound a fit by a number of passes over the data."""

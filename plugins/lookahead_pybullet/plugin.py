@@ -55,6 +55,12 @@ class PyBulletSimulator(SimulatorPlugin):
         """The in-hand task of ``options`` (PyBullet is not started)."""
         return build_task(coerce_options(options))
 
+    def make_oracle(self, options: BaseModel) -> Any:
+        """The simulator as a transition function (:class:`~.oracle.PyBulletOracle`)."""
+        from .oracle import PyBulletOracle
+
+        return PyBulletOracle(coerce_options(options))
+
     def make_env(self, options: BaseModel, num_envs: int, seed: int) -> VectorEnv:
         """``num_envs`` environments over ``options.num_workers`` processes."""
         from lookahead_rh8d.vector_env import HandVectorEnv

@@ -1,0 +1,1 @@
+"""The ``oracle`` dynamics plugin: the simulator itself as the planner's model."""
