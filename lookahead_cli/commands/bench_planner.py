@@ -1,7 +1,7 @@
 """``lookahead benchmark planner``: milliseconds per planning decision against a roofline.
 
 For each (N, H) the Model-Based Lookahead planner decides for ``envs`` real states (one
-by default) on ``threads`` CPU threads (one by default). Each row holds
+by default) on ``torch_threads`` CPU threads (one by default). Each row holds
 ``ms_per_decision`` (median), ``roofline_ms`` (the same matrix products replayed as
 plain torch calls, measured in the same run; see :mod:`lookahead_cli.planning.bench`)
 and their ``ratio``. With ``--autocast both`` every (N, H) is measured in float32 and in
@@ -64,7 +64,7 @@ class BenchPlannerConfig(CommandConfig):
         "policy pass).")
     autocast: Literal["none", "bf16", "both"] = Field("none", description="Precision of "
                                                       "the networks: float32, bf16, or both.")
-    threads: int = Field(1, ge=1, description="torch CPU threads (torch.set_num_threads).")
+    torch_threads: int = Field(1, ge=1, description="torch CPU threads (torch.set_num_threads).")
     min_time_s: float = Field(0.3, gt=0, description="Time each measurement for at least "
                               "this long (median of the calls).")
     standin_policy_units: list[int] = Field(
@@ -108,10 +108,10 @@ def planner(
         cfg = resolved.config
         if cfg.device == "cuda":
             raise UserError("benchmark planner measures CPU threads; use --set device=cpu")
-        torch.set_num_threads(cfg.threads)
+        torch.set_num_threads(cfg.torch_threads)
         device = torch.device("cpu")
         task, policy, dynamics, networks = _networks(cfg, policy_run, dynamics_run, device)
-        report = {"threads": cfg.threads, "envs": cfg.envs, "elites": cfg.elites,
+        report = {"threads": cfg.torch_threads, "envs": cfg.envs, "elites": cfg.elites,
                   "bootstrap": cfg.bootstrap,
                   "device": "cpu", "torch": torch.__version__,
                   "cpu_capability": torch.backends.cpu.get_cpu_capability(),

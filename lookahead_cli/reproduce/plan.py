@@ -140,7 +140,7 @@ def object_stages(cfg: StudyProfile, root: Path, obj: str, act: str) -> dict[str
                     "trajectories": list(c.trajectories), "elites": list(c.elites),
                     "episodes": c.episodes, "num_envs": c.num_envs,
                     "timing_steps": c.timing_steps,
-                    "sweep": {"workers": c.workers, "threads": 1}})
+                    "sweep": {"workers": c.workers, "torch_threads": 1}})
     return out
 
 

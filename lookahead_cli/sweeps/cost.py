@@ -42,10 +42,9 @@ class CostConfig(EvalSweepConfig):
     timing_steps: int = Field(50, ge=1, description="Control steps timed per cell with one "
                               "environment (after 3 untimed ones).")
     sweep: SweepOptions = Field(
-        default_factory=lambda: SweepOptions(workers=1, threads=1),
+        default_factory=lambda: SweepOptions(workers=1, torch_threads=1),
         description="Executor (default: one cell at a time on one torch thread, so that "
-        "timings do not compete for CPUs; a second thread on a busy 2-core machine "
-        "measured 30x slower planning here).")
+        "timings do not compete for CPUs).")
 
     @field_validator("horizon", "trajectories", "elites", mode="before")
     @classmethod

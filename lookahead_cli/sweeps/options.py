@@ -32,7 +32,7 @@ class SweepOptions(Options):
         "unset starts a local Ray instance.",
     )
     retries: int = Field(1, ge=0, description="Extra attempts for a cell that fails.")
-    threads: Optional[int] = Field(
+    torch_threads: Optional[int] = Field(
         None, ge=1, description="Torch threads per cell (default: the CPUs shared out over "
         "the workers; ray: 1, and Ray reserves that many CPUs per cell).",
     )

@@ -22,7 +22,7 @@ def executor_for(options: SweepOptions, init_kwargs: dict[str, Any] | None = Non
         UserError: Ray missing or unreachable, or options that do not fit the executor.
     """
     return make_executor(options.executor, options.workers, options.address,
-                         options.threads, init_kwargs=init_kwargs)
+                         options.torch_threads, init_kwargs=init_kwargs)
 
 
 def run_sweep(
