@@ -20,7 +20,9 @@ def readme_commands() -> list[str]:
 def test_readme_has_exactly_two_commands():
     cmds = readme_commands()
     assert len(cmds) == 2
-    assert "pip install" in cmds[0] and "torch" not in cmds[0] or "torch==2.13.0" in cmds[0]
+    assert "pip install" in cmds[0]
+    # torch comes from pyproject.toml's pin; the command may name it only pinned alike
+    assert "torch" not in cmds[0] or "torch==2.13.0" in cmds[0]
     assert "pytest" in cmds[1]
 
 

@@ -5,26 +5,13 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
 from typer.testing import CliRunner
 
-from lookahead_cli import registry
 from lookahead_cli.cli import app
 from lookahead_cli.data import TransitionDataset
-from lookahead_cli.errors import UserError
-
-pytest.importorskip("pybullet")
 
 
-@pytest.fixture(scope="module")
-def pybullet_ok():
-    try:
-        registry.load("simulator", "pybullet")
-    except UserError as exc:  # the plugin is not built or does not import
-        pytest.skip(str(exc))
-
-
-def test_collect_random_then_fit(pybullet_ok, tmp_path):
+def test_collect_random_then_fit(tmp_path):
     runner = CliRunner()
     out = tmp_path / "cube.h5"
     result = runner.invoke(app, ["collect", "--sim", "pybullet", "--object", "cube",

@@ -3,16 +3,11 @@ PyBullet RH8DR hand at tiny scale (6-step episodes), then plan-eval with a video
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
-import pytest
 from typer.testing import CliRunner
 
 from lookahead_cli.cli import app
-
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("pybullet") is None,
-                                reason="pybullet is not installed")
 
 SHORT = "sim.options.task.max_episode_steps=6"
 

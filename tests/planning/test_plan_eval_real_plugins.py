@@ -17,18 +17,10 @@ from typer.testing import CliRunner
 from lookahead_cli import registry
 from lookahead_cli.cli import app
 from lookahead_cli.contracts import TrainContext
-from lookahead_cli.errors import UserError
-
-
-def _plugin(kind, name):
-    try:
-        return registry.load(kind, name)
-    except UserError as exc:
-        pytest.skip(f"{kind} plugin {name} is not available: {exc}")
 
 
 def test_plan_eval_with_ppo_and_mlp_plugins(tmp_path, fake_plugins):
-    ppo, mlp = _plugin("policy", "ppo"), _plugin("dynamics", "mlp")
+    ppo, mlp = registry.load("policy", "ppo"), registry.load("dynamics", "mlp")
     ppo_opts = ppo.Options(trunk_units=[16], horizon_length=8)
     prun = tmp_path / "policy"
     ctx = TrainContext(run_dir=prun, total_steps=32, device=torch.device("cpu"), seed=0,

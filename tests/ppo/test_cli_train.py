@@ -126,7 +126,6 @@ def test_train_policy_feeds_the_transition_writer(tmp_path, monkeypatch):
 
 
 def test_train_policy_keeps_transitions_in_a_readable_dataset(tmp_path):
-    pytest.importorskip("lookahead_cli.data.reader")
     from lookahead_cli.data.reader import TransitionDataset
 
     run = tmp_path / "run"
@@ -214,8 +213,6 @@ def test_sigterm_saves_a_checkpoint_and_exits_cleanly(tmp_path):
 
 @pytest.mark.parametrize("actuation,state_size", [("full", 61), ("under", 50)])
 def test_train_policy_on_the_pybullet_hand_tiny(tmp_path, actuation, state_size):
-    pytest.importorskip("pybullet")
-    pytest.importorskip("lookahead_pybullet.plugin")
     from lookahead_cli.data.reader import TransitionDataset
 
     run = tmp_path / "run"

@@ -116,6 +116,41 @@ def test_resume_continues_step_optimiser_schedule_and_rng(tmp_path):
     assert saved_lr > 0
 
 
+def test_a_resumed_run_is_bit_identical_to_an_uninterrupted_one(tmp_path):
+    from safetensors.torch import load_file
+
+    from tests.ppo.fakes import RowClockEnv
+
+    # Episodes of exactly one rollout (8 steps), reset to a fixed state: the environment
+    # stands at the checkpoint where a fresh reset puts it, so any learner state the
+    # checkpoint misses (weights, normalisers, optimiser, learning rate, RNG, episode
+    # statistics, best score) would make the two runs part.
+    def env():
+        return RowClockEnv(num_envs=4, max_episode_steps=8)
+
+    whole, rec_whole = _train(tmp_path / "whole", steps=160, env=env())
+    _train(tmp_path / "parts", steps=96, env=env())
+    resumed, rec_resumed = _train(tmp_path / "parts", steps=160, env=env(),
+                                  resume=tmp_path / "parts/checkpoints/last")
+    assert resumed.trained_steps == whole.trained_steps == 160
+    for key, value in whole.model.state_dict().items():
+        assert torch.equal(value, resumed.model.state_dict()[key]), key
+    # the resumed session's transitions are the uninterrupted run's last 64 steps
+    assert len(rec_resumed.batches) == 16
+    for b1, b2 in zip(rec_whole.batches[-16:], rec_resumed.batches, strict=True):
+        for x1, x2 in zip(b1, b2, strict=True):
+            np.testing.assert_array_equal(x1, x2)
+    timing = {"steps_per_s", "sim_fraction", "wall_s"}
+    for r1, r2 in zip(rec_whole.rows[-2:], rec_resumed.rows, strict=True):
+        assert {k: v for k, v in r1.items() if k not in timing} == \
+            {k: v for k, v in r2.items() if k not in timing}
+    a = load_file(str(tmp_path / "whole/checkpoints/last/trainer.safetensors"))
+    b = load_file(str(tmp_path / "parts/checkpoints/last/trainer.safetensors"))
+    assert a.keys() == b.keys()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+
+
 def test_resume_with_different_options_is_refused(tmp_path):
     _train(tmp_path, steps=32)
     with pytest.raises(UserError, match="differ"):

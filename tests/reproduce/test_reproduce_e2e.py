@@ -5,7 +5,6 @@ reruns fit-dynamics and the stages after it; then the study's runs are shipped a
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import pytest
@@ -15,9 +14,6 @@ from typer.testing import CliRunner
 from lookahead_cli.artifacts import load_dynamics_run, load_policy_run
 from lookahead_cli.artifacts_ship import ship
 from lookahead_cli.cli import app
-
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("pybullet") is None,
-                                reason="pybullet is not installed")
 
 STAGES = ["cube-full/train-policy", "cube-full/fit-dynamics", "cube-full/plan-eval",
           "cube-full/generalize-density", "cube-full/benchmark-cost"]

@@ -144,8 +144,8 @@ def test_gymnasium_single_env_passes_check_env() -> None:
 
 def test_plugin_is_registered_and_describes_itself() -> None:
     factory = registry.load("simulator", "pybullet")
-    assert isinstance(factory, PyBulletSimulator) or factory is PyBulletSimulator or \
-        isinstance(factory(), PyBulletSimulator)
+    assert isinstance(factory, PyBulletSimulator)
+    assert factory.plugin_label is not None and "'pybullet'" in factory.plugin_label
     opts = PyBulletOptions(object="parallelepiped", actuation="under", density=4, size=1.5)
     assert SIM.describe(opts) == {"object": "parallelepiped", "actuation": "under",
                                   "density": 4.0, "size": 1.5}

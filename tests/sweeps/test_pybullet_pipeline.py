@@ -3,16 +3,12 @@ the PyBullet hand at tiny scale, then ``generalize`` and ``benchmark cost`` on t
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import pytest
 from typer.testing import CliRunner
 
 from lookahead_cli.cli import app
-
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("pybullet") is None,
-                                reason="pybullet is not installed")
 
 SHORT = "sim.options.task.max_episode_steps=8"
 

@@ -29,7 +29,7 @@ def test_known_rotations_of_vectors() -> None:
 
 
 def test_matches_pybullet_order_and_product() -> None:
-    pybullet = pytest.importorskip("pybullet")
+    import pybullet
     a = [0.1, -0.3, 0.5, 0.8]
     b = [-0.6, 0.2, 0.1, 0.7]
     a = [v / math.sqrt(sum(x * x for x in a)) for v in a]
