@@ -29,6 +29,7 @@ import yaml
 from . import checks, registry
 from .config import DynamicsChoice, PolicyChoice, SimulatorChoice, load_choice
 from .errors import UserError
+from .layouts import FullLayout, read_run_layout
 from .runs import require_run_dir
 
 #: Environment variable that points the shipped artifacts somewhere else.
@@ -92,6 +93,9 @@ class PolicyRun:
         sim: the simulator choice of the training run (name and full options).
         policy_choice: the policy plugin choice (name and options).
         weights: the directory the policy was loaded from (hashed into manifests).
+        layout: the layout it was trained on: the run's ``layout.json``, else (a run
+            from before layouts were recorded) the layout its simulator gives for the
+            recorded options; ``None`` when that simulator is not installed.
     """
 
     path: Path
@@ -99,17 +103,23 @@ class PolicyRun:
     sim: SimulatorChoice
     policy_choice: PolicyChoice
     weights: Path
+    layout: FullLayout | None = None
 
 
 @dataclass
 class DynamicsRun:
-    """A fitted dynamics model and where it came from."""
+    """A fitted dynamics model and where it came from.
+
+    ``layout`` is the layout of the data it was fitted on: the run's ``layout.json``,
+    else its ``dataset.json``, else the model's own state layout and action size.
+    """
 
     path: Path
     model: Any
     choice: DynamicsChoice
     weights: Path
     dataset_attrs: dict[str, Any]
+    layout: FullLayout | None = None
 
 
 def read_run_config(path: Path) -> dict[str, Any]:
@@ -142,7 +152,17 @@ def load_policy_run(path: Path | None, device: Any, role: str = "--policy-run") 
     except Exception as exc:  # noqa: BLE001
         raise UserError(f"{role}: cannot load the policy in {weights}: {exc}") from exc
     policy = checks.checked_policy(policy, checks.label_of(factory))
-    return PolicyRun(path, policy, SimulatorChoice.model_validate(cfg["sim"]), choice, weights)
+    sim = SimulatorChoice.model_validate(cfg["sim"])
+    return PolicyRun(path, policy, sim, choice, weights,
+                     read_run_layout(path) or _derived_layout(sim))
+
+
+def _derived_layout(sim: SimulatorChoice) -> FullLayout | None:
+    """The layout ``sim``'s plugin gives for its options (``None``: not installed)."""
+    if not any(e.name == sim.name for e in registry.list_plugins("simulator")):
+        return None
+    _entry, factory, options = load_choice(sim.model_copy(deep=True), prefix="sim")
+    return FullLayout.of_task(factory.make_task(options), sim.name)
 
 
 def load_dynamics_run(path: Path | None, device: Any, role: str = "--dynamics-run") -> DynamicsRun:
@@ -169,4 +189,7 @@ def load_dynamics_run(path: Path | None, device: Any, role: str = "--dynamics-ru
     model = checks.checked_dynamics(model, checks.label_of(factory))
     attrs_path = path / "dataset.json"
     attrs = json.loads(attrs_path.read_text()) if attrs_path.exists() else {}
-    return DynamicsRun(path, model, choice, weights, attrs)
+    layout = read_run_layout(path) or (
+        FullLayout.from_attrs(attrs) if "layout" in attrs
+        else FullLayout(model.layout, int(model.action_size)))
+    return DynamicsRun(path, model, choice, weights, attrs, layout)

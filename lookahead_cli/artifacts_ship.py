@@ -39,9 +39,10 @@ from .artifacts import pretrained_root, read_run_config
 from .errors import UserError
 from .runs import atomic_write_bytes, atomic_write_json, git_commit, sha256_of
 
-POLICY_FILES = ("config.yaml", "report.json", "report.md", "learning_curve.png")
+POLICY_FILES = ("config.yaml", "report.json", "report.md", "learning_curve.png",
+                "layout.json")
 DYNAMICS_FILES = ("config.yaml", "report.json", "report.md", "trajectory.png",
-                  "metrics.jsonl", "dataset.json")
+                  "metrics.jsonl", "dataset.json", "layout.json")
 #: Rows of a policy run's ``metrics.jsonl`` kept (evenly spaced, the last one always).
 MAX_METRIC_ROWS = 200
 POLICY_METRICS = ("steps", "wall_s", "steps_per_s", "episode_reward", "average_reward",

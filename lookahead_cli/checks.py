@@ -10,6 +10,12 @@ A wrapper offers its contract and nothing more, plus each optional capability of
 the wrapper from its base class and one forwarding mixin per capability found (with
 ``isinstance``), so that ``isinstance(wrapper, Capability)`` answers as the plugin's own
 object would and an undeclared attribute is an ``AttributeError``.
+
+An exception raised inside the wrapped plugin's ``reset``, ``step``, ``act``,
+``distribution_and_value`` or ``predict`` becomes a :class:`~.errors.PluginError`: one
+line naming the plugin (entry point and distribution) and the exception, chained to it.
+A :class:`CheckedEnv` also refuses a task whose layout breaks a reserved name's size
+(:func:`lookahead_cli.layouts.check_reserved`).
 """
 
 from __future__ import annotations
@@ -35,7 +41,8 @@ from .contracts import (
     VectorEnv,
     WorkerProcesses,
 )
-from .errors import UserError
+from .errors import PluginError, UserError
+from .layouts import check_reserved
 
 if TYPE_CHECKING:
     from .task.curriculum import GoalCurriculumOptions
@@ -46,6 +53,17 @@ def check_shape(label: str, what: str, value: Any, shape: tuple[int, ...]) -> No
     got = tuple(getattr(value, "shape", ()))
     if got != tuple(shape):
         raise UserError(f"{label} returned {what} of shape {list(got)}, expected {list(shape)}")
+
+
+def call(label: str, what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
+    """``fn(*args, **kwargs)``; an exception other than a :class:`UserError` becomes a
+    :class:`PluginError` naming ``label`` and ``what`` (the method called)."""
+    try:
+        return fn(*args, **kwargs)
+    except UserError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any fault inside a plugin becomes one line
+        raise PluginError(f"{label} raised in {what}: {type(exc).__name__}: {exc}") from exc
 
 
 class CheckedEnv(VectorEnv):
@@ -59,6 +77,7 @@ class CheckedEnv(VectorEnv):
         self.max_episode_steps = env.max_episode_steps
         self.control_dt = env.control_dt
         self._group_sizes: list[int] = [env.num_envs]
+        check_reserved(self.task.layout, self.task.action_size, label)
 
     def _check_state_goal(self, state: np.ndarray, goal: np.ndarray, where: str) -> None:
         n, task = self.num_envs, self.task
@@ -66,13 +85,13 @@ class CheckedEnv(VectorEnv):
         check_shape(self.label, f"{where} goal", goal, (n, task.goal_size))
 
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        state, goal = self.inner.reset(seed=seed)
+        state, goal = call(self.label, "reset()", self.inner.reset, seed=seed)
         self._check_state_goal(state, goal, "reset()")
         return state, goal
 
     def step(self, action: np.ndarray) -> StepResult:
         check_shape("the caller", "an action", action, (self.num_envs, self.task.action_size))
-        res = self.inner.step(action)
+        res = call(self.label, "step()", self.inner.step, action)
         self._check_state_goal(res.state, res.goal, "step()")
         for name, value in (("reward", res.reward), ("terminated", res.terminated),
                             ("truncated", res.truncated)):
@@ -88,15 +107,27 @@ class CheckedEnv(VectorEnv):
                             f"most {max(1, parts)} disjoint groups of all "
                             f"{self.num_envs} rows")
         self._group_sizes = [len(g) for g in groups]
+        self._default_pending = None
         return groups
+
+    def _default_groups(self) -> bool:
+        """Whether the plugin keeps the base class's one group stepped by ``step`` (then
+        this wrapper runs that default itself, through its checked :meth:`step`)."""
+        cls = type(self.inner)
+        return cls.step_async is VectorEnv.step_async and cls.step_wait is VectorEnv.step_wait
 
     def step_async(self, group: int, action: np.ndarray) -> None:
         check_shape("the caller", f"group {group}'s action", action,
                     (self._group_sizes[group], self.task.action_size))
-        self.inner.step_async(group, action)
+        if self._default_groups():
+            VectorEnv.step_async(self, group, action)
+        else:
+            call(self.label, "step_async()", self.inner.step_async, group, action)
 
     def step_wait(self, group: int) -> StepResult:
-        res = self.inner.step_wait(group)
+        if self._default_groups():
+            return VectorEnv.step_wait(self, group)
+        res = call(self.label, "step_wait()", self.inner.step_wait, group)
         n = self._group_sizes[group]
         check_shape(self.label, "step_wait() state", res.state, (n, self.task.layout.size))
         check_shape(self.label, "step_wait() goal", res.goal, (n, self.task.goal_size))
@@ -239,12 +270,13 @@ class CheckedPolicy(Policy):
         self.action_size = policy.action_size
 
     def act(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
-        out = self.inner.act(obs, deterministic)
+        out = call(self.label, "act()", self.inner.act, obs, deterministic)
         check_shape(self.label, "act() actions", out, (obs.shape[0], self.action_size))
         return out
 
     def distribution_and_value(self, obs: torch.Tensor) -> tuple[Any, torch.Tensor]:
-        dist, value = self.inner.distribution_and_value(obs)
+        dist, value = call(self.label, "distribution_and_value()",
+                           self.inner.distribution_and_value, obs)
         check_shape(self.label, "distribution_and_value() value", value, (obs.shape[0],))
         try:
             mean = dist.mean
@@ -274,7 +306,7 @@ class CheckedDynamics(DynamicsModel):
         self.action_size = model.action_size
 
     def predict(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        out = self.inner.predict(state, action)
+        out = call(self.label, "predict()", self.inner.predict, state, action)
         check_shape(self.label, "predict() next states", out, tuple(state.shape))
         return out
 

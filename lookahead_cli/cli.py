@@ -7,6 +7,7 @@ import typer
 from . import __version__
 from .commands import (
     benchmark,
+    check,
     collect,
     fit_dynamics,
     generalize,
@@ -35,6 +36,7 @@ app.command("plan-eval")(plan_eval.plan_eval)
 app.command("generalize")(generalize.generalize)
 app.add_typer(benchmark.app, name="benchmark")
 app.command("plugins")(plugins_cmd.plugins)
+app.add_typer(check.app, name="check")
 app.command("reproduce")(reproduce.reproduce)
 
 

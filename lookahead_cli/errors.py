@@ -2,7 +2,8 @@
 
 Anything a user can cause (a wrong name, a bad value, a missing file) is raised as a
 :class:`UserError`. The CLI prints its message as one line on stderr and exits with
-code 2; ``--debug`` shows the traceback instead.
+code 2; ``--debug`` shows the traceback instead. A fault inside a plugin's code is a
+:class:`PluginError` (exit code 1).
 """
 
 from __future__ import annotations
@@ -15,3 +16,29 @@ class UserError(Exception):
 
     def __init__(self, message: str) -> None:
         super().__init__(" ".join(str(message).split()))
+
+
+class PluginError(UserError):
+    """An exception raised inside a plugin's code (``step``, ``reset``, ``act``,
+    ``predict``, ...): one line naming the plugin, its distribution and the exception;
+    exit code 1. The original exception is its ``__cause__`` (the traceback that
+    ``--debug`` shows and the run's ``error.log`` keeps).
+
+    Attributes:
+        partial_files: files the failed run left that can be resumed or merged
+            (named in the message and the manifest).
+    """
+
+    exit_code = 1
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.partial_files: list[str] = []
+
+    def __str__(self) -> str:
+        base = super().__str__()
+        if not self.partial_files:
+            return base
+        merge = " ".join(f"--merge {p}" for p in self.partial_files)
+        return (f"{base}; kept what was collected in {', '.join(self.partial_files)} "
+                f"(merge with `lookahead collect {merge} --out FILE`)")

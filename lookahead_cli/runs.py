@@ -9,6 +9,10 @@ Every command writes one run directory::
 
 Files are written under a temporary name and renamed into place, so an interrupted run
 never leaves a half-written file under its final name.
+
+A run that ends by an exception inside :func:`recording_failures` (every command runs
+in it) gets ``status: failed`` with the reason in its manifest and the traceback in
+``error.log`` (:data:`ERROR_LOG`).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import traceback
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -134,6 +139,12 @@ def seed_everything(seed: int) -> None:
 
 # --------------------------------------------------------------------------- run dir
 
+#: File of a failed run that holds the traceback.
+ERROR_LOG = "error.log"
+
+#: Runs opened inside each active :func:`recording_failures` block (innermost last).
+_RECORDING: list[list[RunDir]] = []
+
 
 def default_run_dir(command: str, tag: str = "") -> Path:
     """``runs/<command>/<date-time>[-tag]``, made unique with a counter."""
@@ -162,7 +173,10 @@ class RunDir:
         self.plugins: dict[str, dict[str, str]] = {}
         self.started = _dt.datetime.now(_dt.UTC).isoformat()
         self.seed: int | None = None
+        self.status: str | None = None
         self._extra: dict[str, Any] = {}
+        if _RECORDING:
+            _RECORDING[-1].append(self)
 
     def file(self, name: str) -> Path:
         return self.path / name
@@ -224,6 +238,21 @@ class RunDir:
 
     def write_manifest(self, status: str) -> None:
         atomic_write_json(self.file("manifest.json"), self.manifest(status))
+        self.status = status
+
+    def fail(self, exc: BaseException) -> Path:
+        """Mark the run ``failed``: the reason (and any partial files the exception
+        names) in the manifest, the traceback in ``error.log``; returns the log's path."""
+        log = self.file(ERROR_LOG)
+        atomic_write_text(log, "".join(traceback.format_exception(exc)))
+        failure: dict[str, Any] = {"reason": " ".join(str(exc).split()),
+                                   "exception": type(exc).__name__, "log": str(log)}
+        partial = getattr(exc, "partial_files", None)
+        if partial:
+            failure["partial_files"] = list(partial)
+        self.note(failure=failure)
+        self.write_manifest("failed")
+        return log
 
     # -- metrics ---------------------------------------------------------------------
 
@@ -245,6 +274,33 @@ class RunDir:
             except json.JSONDecodeError:
                 continue  # a line cut by a hard kill
         return rows
+
+
+@contextlib.contextmanager
+def recording_failures() -> Iterator[list[RunDir]]:
+    """Mark the runs opened inside the block ``failed`` if it ends by an exception.
+
+    A run whose status is still ``running`` (or ``failed`` without a reason) when an
+    exception other than ``KeyboardInterrupt`` leaves the block is marked with
+    :meth:`RunDir.fail`. Runs that wrote a final status (``finished``,
+    ``interrupted``, ...) are left alone.
+
+    Yields:
+        the runs opened so far (filled as they open).
+    """
+    opened: list[RunDir] = []
+    _RECORDING.append(opened)
+    try:
+        yield opened
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:
+        for run in opened:
+            if run.status in ("running", "failed") and "failure" not in run._extra:
+                run.fail(exc)
+        raise
+    finally:
+        _RECORDING.remove(opened)
 
 
 def require_run_dir(path: Path | None, role: str, must_have: str = "config.yaml") -> Path:

@@ -15,9 +15,12 @@ exit code 2 (a traceback with ``--debug``).
 from __future__ import annotations
 
 import contextlib
+import functools
+import inspect
 import json
 import sys
-from collections.abc import Iterator
+import typing
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Optional
@@ -30,7 +33,7 @@ from rich.markup import escape
 from .. import config as cfgmod
 from .. import runs
 from ..console import err_console, out_console
-from ..errors import UserError
+from ..errors import PluginError, UserError
 from ..stages.base import Layers, StageReport, finish_run, open_run
 from .options import field_option
 
@@ -149,13 +152,21 @@ class Session:
 
     @contextlib.contextmanager
     def guard(self) -> Iterator[None]:
-        """Map user errors to one stderr line and exit code 2; Ctrl-C to exit 130."""
+        """Map user errors to one stderr line and exit code 2 (a fault inside a plugin:
+        exit code 1, its traceback in the run's error.log); Ctrl-C to exit 130. A run
+        that ends by an exception is marked failed (:func:`runs.recording_failures`)."""
+        opened: list[runs.RunDir] = []
         try:
-            yield
+            with runs.recording_failures() as opened:
+                yield
         except UserError as exc:
             if self.debug:
                 raise
-            err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False,
+            message = str(exc)
+            logs = [str(r.file(runs.ERROR_LOG)) for r in opened if r.status == "failed"]
+            if isinstance(exc, PluginError) and logs:
+                message += f" (traceback in {logs[-1]}; --debug prints it)"
+            err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False,
                               soft_wrap=True)
             raise typer.Exit(code=exc.exit_code) from None
         except KeyboardInterrupt:
@@ -211,6 +222,71 @@ def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     return str(obj)
+
+
+#: The options every stage command takes, in the order --help lists them.
+COMMON: dict[str, tuple[Any, Any]] = {
+    "config": (ConfigOpt, None),
+    "set_": (SetOpt, None),
+    "run_dir": (RunDirOpt, None),
+    "seed": (SeedOpt, None),
+    "device": (DeviceOpt, None),
+}
+#: ``--json`` and ``--debug``, last in every command.
+OUTPUT: dict[str, tuple[Any, Any]] = {"json_out": (JsonOpt, False), "debug": (DebugOpt, False)}
+#: The plugin flags a command may take (each sets ``<name>.name``).
+PLUGIN_OPTIONS: dict[str, Any] = {"sim": SimOpt, "inherited_sim": InheritedSimOpt,
+                                  "policy": PolicyOpt, "dynamics": DynamicsOpt,
+                                  "planner": PlannerOpt}
+
+
+def command(name: str, plugins: tuple[str, ...] = (), common: tuple[str, ...] = tuple(COMMON),
+            replace: dict[str, Any] | None = None) -> Callable[[Callable[..., Any]], Any]:
+    """Make ``fn(session, **flags) -> StageReport | None`` a typer command.
+
+    The command gets ``fn``'s own options, then the ``common`` ones (``--config``,
+    ``--set``, ``--run-dir``, ``--seed``, ``--device``), the ``plugins`` flags
+    (``inherited_sim`` is ``--sim`` of a command that takes the policy run's simulator),
+    ``--json`` and ``--debug``. ``fn`` runs inside :meth:`Session.guard`; a report it
+    returns is printed (:meth:`Session.show`).
+
+    Args:
+        name: the command's name in manifests and default run directories.
+        plugins: plugin flags it takes.
+        common: common options it takes.
+        replace: annotations that replace a common option's (e.g. reproduce's
+            ``--run-dir``, the study directory).
+    """
+    extra: dict[str, tuple[Any, Any]] = {k: COMMON[k] for k in common}
+    for key, annotation in (replace or {}).items():
+        extra[key] = (annotation, extra[key][1])
+    for plugin in plugins:
+        extra["sim" if plugin == "inherited_sim" else plugin] = (PLUGIN_OPTIONS[plugin], None)
+    extra.update(OUTPUT)
+
+    def wrap(fn: Callable[..., Any]) -> Any:
+        own = list(inspect.signature(fn, eval_str=True).parameters.values())[1:]
+        hints = typing.get_type_hints(fn, include_extras=True)
+        params = [p.replace(annotation=hints[p.name]) for p in own]
+        params += [inspect.Parameter(key, inspect.Parameter.KEYWORD_ONLY, default=default,
+                                     annotation=annotation)
+                   for key, (annotation, default) in extra.items()]
+
+        @functools.wraps(fn)
+        def run(**kw: Any) -> None:
+            shared = {key: kw.pop(key) for key in extra}
+            session = session_from(name, **shared)
+            with session.guard():
+                report = fn(session, **kw)
+                if report is not None:
+                    session.show(report)
+
+        run.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
+        run.__annotations__ = {p.name: p.annotation for p in params}
+        del run.__wrapped__  # typer reads the signature above, not fn's
+        return run
+
+    return wrap
 
 
 def session_from(command: str, **kw: Any) -> Session:

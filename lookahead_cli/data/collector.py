@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from .. import checks
-from ..errors import UserError
+from ..errors import PluginError, UserError
 from .writer import TransitionWriter
 
 #: ``policy`` attribute of a dataset collected without a policy.
@@ -151,32 +151,37 @@ def run_shard(job: ShardJob, factory: Any = None, policy: Any = None,
         attrs = {**job.attrs, "seed": job.seed, "worker": job.index,
                  "control_dt": float(env.control_dt),
                  "max_episode_steps": int(env.max_episode_steps),
-                 "task": task.describe()}
+                 "task": task.describe(), "task_class": type(task).__name__}
         writer = TransitionWriter(Path(job.path), layout=task.layout,
                                   action_size=task.action_size, goal_size=task.goal_size,
                                   num_envs=env.num_envs, attrs=attrs, overwrite=job.overwrite)
-        with writer:
-            state, goal = env.reset(seed=job.seed)
-            for _ in range(math.ceil(job.transitions / env.num_envs)):
-                action = source(state, goal)
-                result = env.step(action)
-                done = np.asarray(result.terminated) | np.asarray(result.truncated)
-                next_state = result.state
-                if done.any():
-                    next_state = np.where(done[:, None], result.info["final_state"],
-                                          result.state)
-                    for key, values in stats.items():
-                        if key in result.info:
-                            values.extend(np.asarray(result.info[key])[done].tolist())
-                writer.add(state, action, next_state, goal, result.reward, result.terminated,
-                           result.truncated)
-                state, goal = result.state, result.goal
-                if progress is not None:
-                    progress(env.num_envs)
-                if should_stop is not None and should_stop():
-                    interrupted = True
-                    writer.abort()
-                    break
+        try:
+            with writer:
+                state, goal = env.reset(seed=job.seed)
+                for _ in range(math.ceil(job.transitions / env.num_envs)):
+                    action = source(state, goal)
+                    result = env.step(action)
+                    done = np.asarray(result.terminated) | np.asarray(result.truncated)
+                    next_state = result.state
+                    if done.any():
+                        next_state = np.where(done[:, None], result.info["final_state"],
+                                              result.state)
+                        for key, values in stats.items():
+                            if key in result.info:
+                                values.extend(np.asarray(result.info[key])[done].tolist())
+                    writer.add(state, action, next_state, goal, result.reward, result.terminated,
+                               result.truncated)
+                    state, goal = result.state, result.goal
+                    if progress is not None:
+                        progress(env.num_envs)
+                    if should_stop is not None and should_stop():
+                        interrupted = True
+                        writer.abort()
+                        break
+        except PluginError as exc:  # the partial file can be merged; say where it is
+            if writer.partial_path is not None:
+                exc.partial_files.append(str(writer.partial_path))
+            raise
     path = writer.final_path or writer.partial_path
     summary: dict[str, Any] = {
         "worker": job.index, "path": str(path) if path else None,

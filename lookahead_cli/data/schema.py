@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..contracts import StateLayout
-from ..errors import UserError
+from ..layouts import FullLayout, require_match
 
 #: The ``schema`` attribute every dataset file carries.
 SCHEMA_NAME = "lookahead.transitions"
@@ -115,7 +115,8 @@ def layout_of(attrs: dict[str, Any]) -> StateLayout:
 
 def check_layout(expected: StateLayout, got: StateLayout, expected_what: str,
                  got_what: str) -> None:
-    """Refuse two different state layouts, naming both in one line.
+    """Refuse two different state layouts, naming both in one line (the state part of
+    :func:`lookahead_cli.layouts.require_match`).
 
     Args:
         expected: the layout a model or simulator was built for.
@@ -126,8 +127,4 @@ def check_layout(expected: StateLayout, got: StateLayout, expected_what: str,
     Raises:
         UserError: if the layouts differ.
     """
-    if tuple(expected.components) != tuple(got.components):
-        raise UserError(
-            f"state layout of {got_what} ({got.describe()}) differs from the layout of "
-            f"{expected_what} ({expected.describe()})"
-        )
+    require_match(FullLayout(expected), FullLayout(got), expected_what, got_what)

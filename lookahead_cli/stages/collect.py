@@ -22,7 +22,7 @@ from typing import Any, Optional
 from pydantic import Field
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from .. import runs
+from .. import layouts, runs
 from ..artifacts import load_policy_run
 from ..config import CommandConfig, Resolved, SimOverride, lay_sim_over, load_choice
 from ..console import err_console
@@ -96,7 +96,11 @@ def _collect(resolved: Resolved, pr: Any, run_dir: Path | None, force: bool) -> 
     _check_out(cfg.out, force)
     entry, factory, options = resolved.plugins["sim"]
     if pr is not None:
-        check_policy(pr.policy, factory.make_task(options))
+        task = factory.make_task(options)
+        if pr.layout is not None:
+            layouts.require_match(layouts.FullLayout.of_task(task, entry.name), pr.layout,
+                                  f"simulator '{entry.name}'", f"policy run {pr.path}")
+        check_policy(pr.policy, task)
     run = open_run(COMMAND, resolved, run_dir,
                    tag=str(factory.describe(options).get("object") or cfg.sim.name))
     out = Path(cfg.out) if cfg.out is not None else run.file("transitions.h5")

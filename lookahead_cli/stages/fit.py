@@ -18,13 +18,12 @@ from typing import Any, Optional
 from pydantic import Field
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-from .. import registry, runs
+from .. import layouts, registry, runs
 from ..config import CommandConfig, DynamicsChoice, Options, Resolved
 from ..console import err_console
 from ..contracts import EpochBudget, TrainContext
 from ..data import evaluation, report
 from ..data.reader import TransitionDataset, open_dataset
-from ..data.schema import check_layout
 from ..errors import UserError
 from ..plots.dynamics import plot_trajectory
 from .base import Layers, StageReport, finish_run, open_run
@@ -129,8 +128,9 @@ def check_simulator(ds: TransitionDataset) -> str:
         raise UserError(f"{ds.path}: its simulator options no longer validate for "
                         f"'{name}': {str(exc).splitlines()[0]}") from exc
     task = factory.make_task(options)
-    check_layout(task.layout, ds.layout, f"simulator '{name}' with the dataset's options",
-                 f"dataset {ds.path}")
+    layouts.require_match(layouts.FullLayout.of_task(task, name),
+                          layouts.FullLayout.from_attrs(ds.attrs),
+                          f"simulator '{name}' with the dataset's options", f"dataset {ds.path}")
     return f"matches simulator '{name}'"
 
 
@@ -176,6 +176,7 @@ def _run(resolved: Resolved, cfg: FitDynamicsConfig, ds: TransitionDataset,
     runs.atomic_write_json(run.file("dataset.json"), {
         **ds.attrs, "path": str(ds.path), "sha256": digest,
         "split": {**cfg.split.model_dump(), **splits.describe()}})
+    layouts.write_run_layout(run.path, layouts.FullLayout.from_attrs(ds.attrs))
     err_console.print(f"dataset: {ds.num_transitions} transitions, {ds.num_episodes} "
                       f"episodes; layout {ds.layout.describe()}; {sim_check}", highlight=False)
     epochs = int(options.max_epochs) if isinstance(options, EpochBudget) else 0

@@ -17,7 +17,7 @@ from typing import Any
 import torch
 from pydantic import Field
 
-from .. import checks, runs, training
+from .. import checks, layouts, runs, training
 from .. import config as cfgmod
 from ..config import CommandConfig, PolicyChoice, SimulatorChoice
 from ..console import err_console
@@ -208,6 +208,7 @@ def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
                                    cfg.max_transitions) as sink,
           training.TrainingMonitor(run, cfg.steps, start_step, err_console,
                                    print_every_s=cfg.print_every_s) as monitor):
+        layouts.write_run_layout(run.path, layouts.FullLayout.of_task(env.task, cfg.sim.name))
         if cfg.curriculum.enabled:
             start_curriculum(env, cfg.curriculum, cfg.sim.name)
         ctx = training.make_context(run, cfg.steps, device, cfg.seed, resume_from, monitor,

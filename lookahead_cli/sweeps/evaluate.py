@@ -18,7 +18,7 @@ from typing import Any, Protocol
 
 import torch
 
-from .. import checks
+from .. import checks, layouts
 from ..artifacts import load_dynamics_run, load_policy_run
 from ..config import PlannerChoice, SimulatorChoice
 from ..contracts import Discounted
@@ -70,7 +70,11 @@ def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tup
 
     sim_factory, sim_opts = resolve_choice(SimulatorChoice.model_validate(config["sim"]), "sim")
     task = sim_factory.make_task(sim_opts)
+    sim_layout = layouts.FullLayout.of_task(task, str(config["sim"]["name"]))
+    sim_what = f"simulator '{config['sim']['name']}'"
     prun = _policy_run(config["policy_run"], config.get("policy_sha256"), str(device))
+    if prun.layout is not None:
+        layouts.require_match(sim_layout, prun.layout, sim_what, f"policy run {prun.path}")
     controllers, gamma = [], None
     for method in methods:
         if method == "ppo":
@@ -79,6 +83,8 @@ def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tup
         elif method == "ppo-mpc":
             drun = _dynamics_run(config["dynamics_run"], config.get("dynamics_sha256"),
                                  str(device))
+            layouts.require_match(sim_layout, drun.layout, sim_what,
+                                  f"dynamics run {drun.path}")
             check_compatible(task, prun.policy, drun.model)
             planner_factory, planner_opts = resolve_choice(
                 PlannerChoice.model_validate(config["planner"]), "planner")
