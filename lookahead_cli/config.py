@@ -260,9 +260,28 @@ def validate_options(factory: Any, choice: PluginChoice, prefix: str) -> BaseMod
     try:
         options = factory.Options.model_validate(choice.options)
     except ValidationError as exc:
-        raise UserError(format_validation_error(exc, prefix=f"{prefix}.options")) from exc
+        message = format_validation_error(exc, prefix=f"{prefix}.options")
+        err = exc.errors()[0]
+        if err["type"] == "extra_forbidden":
+            where, known = _fields_at(factory.Options, list(err["loc"])[:-1])
+            message += f" ({'.'.join([prefix, 'options', *where])} has: {known})"
+        raise UserError(message) from exc
     choice.options = options.model_dump(mode="json")
     return options
+
+
+def _fields_at(model: type[BaseModel], loc: list[Any]) -> tuple[list[str], str]:
+    """The path walked and the field names of the options model at ``loc`` (as deep as
+    nested models go), for an unknown-field error."""
+    walked: list[str] = []
+    for key in loc:
+        info = model.model_fields.get(str(key))
+        if info is None or not (isinstance(info.annotation, type)
+                                and issubclass(info.annotation, BaseModel)):
+            break
+        model = info.annotation
+        walked.append(str(key))
+    return walked, ", ".join(model.model_fields) or "no fields"
 
 
 # --------------------------------------------------------------- a trained run's config

@@ -207,7 +207,7 @@ def _check_task(report: CheckReport, factory: Any, options: BaseModel) -> Task:
         raise _Raised
     report.add("task", "pass", f"{FullLayout.of_task(task).describe()}; obs {task.obs_size}")
     try:
-        check_reserved(task.layout, task.action_size, report.plugin)
+        check_reserved(task.layout, task.action_size, "its task")
     except UserError as exc:
         report.add("reserved_names", "fail", str(exc))
         raise _Raised from exc
@@ -508,8 +508,9 @@ def _check_determinism(report: CheckReport, factory: Any, options: BaseModel,
         return
     what = ("state", "goal", "reward", "terminated", "truncated")
     # the second environment reset with the seed, stepped, then reset with it again
-    for pairs, how in ((zip(a[:2], b[:2]), "two environments made and reset with seed"),
-                       (zip(a, b[2:]), "a second reset() of one environment with seed")):
+    for pairs, how in ((zip(a[:2], b[:2]), f"two fresh environments reset with seed {s.seed}"),
+                       (zip(a, b[2:]), f"a second reset(seed={s.seed}) of one environment "
+                        "and a fresh environment")):
         for k, (x, y) in enumerate(pairs):
             if np.array_equal(x, y):
                 continue
@@ -517,8 +518,8 @@ def _check_determinism(report: CheckReport, factory: Any, options: BaseModel,
             name = ("state", "goal")[k] if k < 2 else what[(k - 2) % 5]
             diff = (f", largest difference {np.abs(x.astype(np.float64) - y).max():.3g}"
                     if x.dtype != np.bool_ and x.shape == y.shape else "")
-            report.add("determinism", "fail", f"{how} {s.seed} gave different {name} at "
-                       f"{where} than a fresh environment{diff}")
+            report.add("determinism", "fail", f"{how} gave different {name} at "
+                       f"{where}{diff}")
             return
     report.add("determinism", "pass", f"two environments with seed {s.seed}: identical "
                f"resets and {s.determinism_steps} steps; a second reset(seed) repeats the first")
