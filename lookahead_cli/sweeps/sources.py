@@ -186,7 +186,8 @@ class Sources:
         the swept values."""
         options = dict(lay_sim_over(prun.sim, self.cfg.sim.model_copy(
             update={"name": self.sim_name})).options)
-        options["object"] = obj
+        if obj is not None:  # a simulator without objects has no object option
+            options["object"] = obj
         if self.actuation is not None:
             options["actuation"] = self.actuation
         options.update(overrides)

@@ -255,8 +255,15 @@ class SteadyPolicyPlugin(PolicyPlugin):
     summary = "Test-only proportional controller (trains instantly)."
 
     def train(self, env, options, ctx):
-        ctx.log(0, {"note": 1.0})
-        return SteadyPolicy(env.task.obs_size, env.task.action_size)
+        """Steps ``env`` for the step budget with its own actions (nothing to learn)."""
+        policy = SteadyPolicy(env.task.obs_size, env.task.action_size)
+        state, goal = env.reset(seed=ctx.seed)
+        for step in range(0, ctx.total_steps, env.num_envs):
+            obs = env.task.observe(torch.from_numpy(state), torch.from_numpy(goal))
+            res = env.step(policy.act(obs).numpy())
+            state, goal = res.state, res.goal
+            ctx.log(step + env.num_envs, {"reward": float(res.reward.mean())})
+        return policy
 
     def load(self, directory, device):
         meta = json.loads((Path(directory) / "meta.json").read_text())
