@@ -32,6 +32,36 @@ def _write_dist(root: Path, name: str, version: str, entry_points: dict, modules
         path.write_text(textwrap.dedent(source))
 
 
+#: Every test plugin (the modules of ``tests/fakes``), registered one way: the entry
+#: points of one test-only distribution, ``lookahead-test-fakes``.
+FAKE_ENTRY_POINTS = {
+    "lookahead.simulators": {"point": "tests.fakes.point:PointSimulator",
+                             "fakelin": "tests.fakes.linear:FakeLinearSim"},
+    "lookahead.policies": {"point-policy": "tests.fakes.point:PointPolicyPlugin",
+                           "fakepol": "tests.fakes.linear:FakePolicyPlugin"},
+    "lookahead.dynamics": {"point-model": "tests.fakes.point:PointDynamicsPlugin"},
+}
+
+
+@pytest.fixture(scope="session")
+def fake_dist(tmp_path_factory) -> Path:
+    """The folder holding the ``lookahead-test-fakes`` distribution (entry points only;
+    the modules are ``tests.fakes.*``, importable from the repository root)."""
+    root = tmp_path_factory.mktemp("fakes-site")
+    _write_dist(root, "lookahead-test-fakes", "0.1", FAKE_ENTRY_POINTS, {})
+    return root
+
+
+@pytest.fixture
+def fake_plugins(fake_dist, monkeypatch):
+    """Make the test plugins visible for one test, as an installed distribution: the
+    registry, pool workers (spawned with this ``sys.path``) and Ray workers (their
+    ``PYTHONPATH``, see ``tests/sweeps/conftest.py``) find them like any plugin."""
+    monkeypatch.syspath_prepend(str(fake_dist))
+    importlib.invalidate_caches()
+    return fake_dist
+
+
 @pytest.fixture
 def install_dist(tmp_path, monkeypatch):
     """Install a test-only distribution on sys.path for the duration of a test.

@@ -99,12 +99,11 @@ def test_collect_merge_mode_and_then_fit(fake_plugins, tmp_path):
 
 
 def test_interrupted_collection_keeps_a_partial_shard(fake_plugins, tmp_path):
-    import lookahead_fake_linear as fake
-
     from lookahead_cli.data.collector import ShardJob, run_shard
+    from tests.fakes import linear as fake
 
     final = tmp_path / "stopped.h5"
-    job = ShardJob(index=0, sim_target="lookahead_fake_linear:FakeLinearSim",
+    job = ShardJob(index=0, sim_target="tests.fakes.linear:FakeLinearSim",
                    sim_name="fakelin", sim_options={}, num_envs=3, seed=0,
                    transitions=300, path=str(final))
     steps = []

@@ -1,7 +1,8 @@
 """Test-only plugins: a simulator stepping a known linear system, and a tiny policy.
 
-Installed by the tests as a distribution of its own (``install_dist``), so that
-``collect`` finds them through entry points, in this process and in spawned workers.
+Registered as ``fakelin`` (simulator) and ``fakepol`` (policy) with the other fakes
+(``tests/conftest.py``), so that ``collect`` finds them through entry points, in this
+process and in spawned workers.
 """
 
 from __future__ import annotations

@@ -1,19 +1,26 @@
-"""Small analytic stand-ins for a task, policy, dynamics model, simulator and plugins.
+"""The point world: analytic stand-ins for a task, policy, dynamics model, simulator and
+their plugins (registered as ``point``, ``point-policy`` and ``point-model``, see
+``tests/conftest.py``).
 
-The "point" task: a point ``pos`` in R^D must reach a goal position. Dynamics (both the
-fake simulator and the fake model): ``pos' = pos + STEP * a``, ``prev_action' = a``.
-Reward ``-|pos' - goal|^2``; success within ``TOL`` (then a new goal is drawn from the
-copy's own goal stream); the episode ends (falls) beyond ``|pos| > FALL``.
+A point ``pos`` in R^D must reach a goal position. Dynamics (both the fake simulator and
+the fake model): ``pos' = pos + step * a``, ``prev_action' = a``, where ``step`` is
+``STEP`` for the nominal object and shrinks with the object, its density and its size
+(:func:`step_of`), so that a policy and a model fitted to one object are wrong on
+another, as in the paper's sweeps. Reward ``-|pos' - goal|^2``; success within the
+tolerance (then a new goal is drawn from the copy's own goal stream); the episode ends
+(falls) beyond ``|pos| > FALL`` or at the time limit.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+import yaml
 from pydantic import Field
 from safetensors.torch import load_file, save_file
 
@@ -33,13 +40,19 @@ from lookahead_cli.contracts import (
 STEP = 0.5
 TOL = 0.15
 FALL = 3.0
+OBJECT_SCALE = {"cube": 1.0, "egg": 0.7, "parallelepiped": 0.5}
+
+
+def step_of(obj: str = "cube", density: float = 1.0, size: float = 1.0) -> float:
+    """The step of ``obj`` at these density and size multipliers."""
+    return STEP * OBJECT_SCALE[obj] / math.sqrt(density) * size
 
 
 class PointTask(Task):
     """Reach a goal point; state = [pos (D), prev_action (D)], obs = [state, goal - pos]."""
 
-    def __init__(self, dim: int = 2) -> None:
-        self.dim = dim
+    def __init__(self, dim: int = 2, tol: float = TOL) -> None:
+        self.dim, self.tol = dim, tol
         self.layout = StateLayout((("pos", dim), ("prev_action", dim)))
         self.action_size = dim
         self.goal_size = dim
@@ -52,7 +65,7 @@ class PointTask(Task):
         return -((next_state[:, : self.dim] - goal) ** 2).sum(dim=1)
 
     def success(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        return (state[:, : self.dim] - goal).norm(dim=1) < TOL
+        return (state[:, : self.dim] - goal).norm(dim=1) < self.tol
 
     def fallen(self, state: torch.Tensor) -> torch.Tensor:
         return state[:, : self.dim].norm(dim=1) > FALL
@@ -80,19 +93,20 @@ class PointDynamics(DynamicsModel):
 class GaussianPolicy(Policy, torch.nn.Module):
     """A linear Gaussian policy with a linear value function.
 
-    With ``gain`` the mean action is ``gain * (goal - pos) / STEP`` (a proportional
-    controller); ``std`` is the fixed standard deviation; ``value_weight`` weighs
-    ``V(obs) = value_weight * -|goal - pos|^2 + value_bias``.
+    With ``gain`` the mean action is ``gain * (goal - pos) / step`` (a proportional
+    controller for an object of that step); ``std`` is the fixed standard deviation;
+    ``value_weight`` weighs ``V(obs) = value_weight * -|goal - pos|^2 + value_bias``.
     """
 
     def __init__(self, dim: int = 2, gain: float = 0.0, std: float = 2.0,
-                 value_weight: float = 0.0, value_bias: float = 0.0) -> None:
+                 value_weight: float = 0.0, value_bias: float = 0.0,
+                 step: float = STEP) -> None:
         torch.nn.Module.__init__(self)
         self.obs_size, self.action_size, self.dim = 3 * dim, dim, dim
         self.actor = torch.nn.Linear(3 * dim, dim)
         with torch.no_grad():
             self.actor.weight.zero_()
-            self.actor.weight[:, 2 * dim:] = torch.eye(dim) * gain / STEP
+            self.actor.weight[:, 2 * dim:] = torch.eye(dim) * gain / step
             self.actor.bias.zero_()
         self.log_std = torch.nn.Parameter(torch.full((dim,), float(np.log(std))))
         self.value_weight, self.value_bias = value_weight, value_bias
@@ -129,12 +143,21 @@ class GaussianPolicy(Policy, torch.nn.Module):
 
 
 class PointEnv(VectorEnv):
-    """A vectorized point task with same-step autoreset (the simulator contract)."""
+    """A vectorized point task with same-step autoreset (the simulator contract).
 
-    def __init__(self, num_envs: int, dim: int = 2, max_episode_steps: int = 20) -> None:
-        self.num_envs, self.task = num_envs, PointTask(dim)
+    Args:
+        num_envs: copies.
+        dim: dimension of the point.
+        max_episode_steps: time limit.
+        step: how far one action moves the point (:func:`step_of`).
+        tol: success tolerance.
+    """
+
+    def __init__(self, num_envs: int, dim: int = 2, max_episode_steps: int = 20,
+                 step: float = STEP, tol: float = TOL) -> None:
+        self.num_envs, self.task = num_envs, PointTask(dim, tol)
         self.max_episode_steps, self.control_dt = max_episode_steps, 1.0 / 60.0
-        self.dim = dim
+        self.dim, self.step_size, self.tol = dim, step, tol
         self.reset_seeds: list[int | None] = []
         self.closed = False
 
@@ -162,11 +185,11 @@ class PointEnv(VectorEnv):
 
     def step(self, action: np.ndarray) -> StepResult:
         action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        self.pos = self.pos + STEP * action
+        self.pos = self.pos + self.step_size * action
         self.prev = action.copy()
         self.t += 1
         reward = -((self.pos - self.goal) ** 2).sum(axis=1)
-        success = np.linalg.norm(self.pos - self.goal, axis=1) < TOL
+        success = np.linalg.norm(self.pos - self.goal, axis=1) < self.tol
         terminated = np.linalg.norm(self.pos, axis=1) > FALL
         truncated = (self.t >= self.max_episode_steps) & ~terminated
         final = self._state()
@@ -193,10 +216,16 @@ class PointEnv(VectorEnv):
 
 
 class PointSimOptions(Options):
-    object: str = Field("cube", description="Only a label here.")
+    object: str = Field("cube", description="cube, egg or parallelepiped (step scale).")
     actuation: str = Field("full", description="Only a label here.")
     dim: int = Field(2, description="Dimension of the point.")
-    max_episode_steps: int = Field(20, description="Time limit.")
+    density: float = Field(1.0, gt=0, description="Density multiplier (step scale).")
+    size: float = Field(1.0, gt=0, description="Size multiplier (step scale).")
+    tol: float = Field(TOL, gt=0, description="Success tolerance.")
+    max_episode_steps: int = Field(20, ge=1, description="Time limit.")
+    crash_density: float | None = Field(None, description="Raise in make_env at this "
+                                        "density while crash_file exists (a failing cell).")
+    crash_file: str | None = Field(None, description="See crash_density.")
 
 
 class PointSimulator(SimulatorPlugin):
@@ -205,11 +234,15 @@ class PointSimulator(SimulatorPlugin):
     made: list[int] = []
 
     def make_task(self, options: Any) -> Task:
-        return PointTask(options.dim)
+        return PointTask(options.dim, options.tol)
 
     def make_env(self, options: Any, num_envs: int, seed: int) -> VectorEnv:
+        if (options.crash_density == options.density and options.crash_file
+                and Path(options.crash_file).exists()):
+            raise RuntimeError(f"simulated crash at density {options.density:g}")
         PointSimulator.made.append(num_envs)
-        return PointEnv(num_envs, options.dim, options.max_episode_steps)
+        return PointEnv(num_envs, options.dim, options.max_episode_steps,
+                        step_of(options.object, options.density, options.size), options.tol)
 
 
 class NoOptions(Options):
@@ -240,3 +273,40 @@ class PointDynamicsPlugin(DynamicsPlugin):
     def load(self, directory: Path, device: torch.device) -> DynamicsModel:
         meta = json.loads((Path(directory) / "meta.json").read_text())
         return PointDynamics(meta["dim"], meta["step"])
+
+
+# --------------------------------------------------------------------------- run directories
+
+
+def write_policy_run(path: Path, gain: float = 0.3, std: float = 0.5,
+                     sim_options: dict | None = None, step: float = STEP) -> Path:
+    """A train-policy run directory holding a point policy."""
+    path.mkdir(parents=True, exist_ok=True)
+    GaussianPolicy(2, gain=gain, std=std, value_weight=1.0, step=step).save(path / "policy")
+    cfg = {"seed": 0, "sim": {"name": "point", "options": sim_options or {}},
+           "policy": {"name": "point-policy", "options": {}}}
+    (path / "config.yaml").write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def write_dynamics_run(path: Path, step: float = STEP) -> Path:
+    """A fit-dynamics run directory holding the exact point model."""
+    path.mkdir(parents=True, exist_ok=True)
+    PointDynamics(2, step).save(path / "model")
+    (path / "config.yaml").write_text(yaml.safe_dump(
+        {"seed": 0, "dynamics": {"name": "point-model", "options": {}}}))
+    return path
+
+
+def write_artifacts(root: Path, obj: str, actuation: str = "full", gain: float = 0.25,
+                    max_episode_steps: int = 12) -> tuple[Path, Path]:
+    """``root/<obj>-<actuation>/{policy,dynamics}``: run directories as the real commands
+    lay them out, with a policy and an exact model for the nominal ``obj`` (what the
+    sweep tests evaluate; success tolerance 0.2)."""
+    base = root / f"{obj}-{actuation}"
+    sim = {"object": obj, "actuation": actuation, "max_episode_steps": max_episode_steps,
+           "tol": 0.2}
+    policy_dir = write_policy_run(base / "policy", gain=gain, std=0.5, sim_options=sim,
+                                  step=step_of(obj))
+    dyn_dir = write_dynamics_run(base / "dynamics", step=step_of(obj))
+    return policy_dir, dyn_dir

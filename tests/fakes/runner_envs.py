@@ -1,33 +1,14 @@
-"""A small fake vector environment (point mass reaching a goal) for runner tests."""
+"""Environments for the training-loop tests, on the point task of :mod:`tests.fakes.point`:
+``PointEnv`` (random starts, episode statistics, NaN rewards on demand) and
+``RowClockEnv`` (rows that count their own steps, stepped in groups)."""
 
 from __future__ import annotations
 
 import numpy as np
 import torch
 
-from lookahead_cli.contracts import StateLayout, StepResult, Task, VectorEnv
-
-
-class PointTask(Task):
-    """A 2-D point that should reach a goal; falls when it leaves the unit box x 2."""
-
-    def __init__(self) -> None:
-        self.layout = StateLayout((("pos", 2), ("vel", 2)))
-        self.action_size = 2
-        self.goal_size = 2
-        self.obs_size = 6
-
-    def observe(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        return torch.cat([state, goal - state[:, :2]], dim=-1)
-
-    def reward(self, state, action, next_state, goal):
-        return -torch.linalg.norm(next_state[:, :2] - goal, dim=-1)
-
-    def success(self, state, goal):
-        return torch.linalg.norm(state[:, :2] - goal, dim=-1) < 0.1
-
-    def fallen(self, state):
-        return state[:, :2].abs().max(dim=-1).values > 2.0
+from lookahead_cli.contracts import StepResult, VectorEnv
+from tests.fakes.point import PointTask
 
 
 class PointEnv(VectorEnv):

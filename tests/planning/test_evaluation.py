@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 import torch
-from planning_fakes import GaussianPolicy, PointDynamics, PointEnv, PointTask
 
 from lookahead_cli.evaluation import (
     EpisodeStats,
@@ -22,6 +21,7 @@ from lookahead_cli.evaluation import (
 )
 from lookahead_cli.metrics import mean_ci95, rows_csv, rows_markdown, t_quantile
 from lookahead_cli.planning.lookahead import LookaheadPlanner
+from tests.fakes.point import GaussianPolicy, PointDynamics, PointEnv, PointTask
 
 CPU = torch.device("cpu")
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import pytest
 import torch
-from planning_fakes import STEP, GaussianPolicy, PointDynamics, PointTask
 
 from lookahead_cli.errors import UserError
 from lookahead_cli.planning.lookahead import LookaheadPlanner
 from lookahead_cli.planning.plugin import LookaheadOptions, LookaheadPlannerPlugin
 from lookahead_cli.planning.rollout import sample_actions
+from tests.fakes.point import STEP, GaussianPolicy, PointDynamics, PointTask
 
 
 def make(policy=None, dynamics=None, **kw) -> LookaheadPlanner:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import csv
 import json
 
-from conftest import write_dynamics_run, write_policy_run
 from typer.testing import CliRunner
 
 from lookahead_cli.cli import app
+from tests.fakes.point import write_dynamics_run, write_policy_run
 
 
 def test_plan_eval_end_to_end_json(tmp_path, fake_plugins):

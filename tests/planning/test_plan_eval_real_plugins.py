@@ -11,12 +11,12 @@ import json
 import pytest
 import torch
 import yaml
-from planning_fakes import PointEnv, PointTask
 from typer.testing import CliRunner
 
 from lookahead_cli import registry
 from lookahead_cli.cli import app
 from lookahead_cli.contracts import TrainContext
+from tests.fakes.point import PointEnv, PointTask
 
 
 def test_plan_eval_with_ppo_and_mlp_plugins(tmp_path, fake_plugins):

@@ -6,11 +6,11 @@ import contextlib
 
 import pytest
 import torch
-from planning_fakes import GaussianPolicy, PointDynamics, PointTask
 
 from lookahead_cli.planning.lookahead import LookaheadPlanner
 from lookahead_cli.planning.rollout import ImaginedRollout, sample_actions
 from lookahead_cli.planning.selection import elite_mean
+from tests.fakes.point import GaussianPolicy, PointDynamics, PointTask
 
 
 def fused_plan(task, policy, dynamics, state, goal, *, horizon, n, elites, gamma, bootstrap,

@@ -12,7 +12,7 @@ from lookahead_ppo.plugin import PPOPlugin
 
 from lookahead_cli.contracts import TrainContext
 from lookahead_cli.errors import UserError
-from tests.ppo.fakes import PointEnv
+from tests.fakes.runner_envs import PointEnv
 
 OPTS = dict(trunk_units=[16, 16], horizon_length=8, mini_epochs=2, num_minibatches=2,
             save_every=2, save_last_every=1, save_best_after=0)
@@ -119,7 +119,7 @@ def test_resume_continues_step_optimiser_schedule_and_rng(tmp_path):
 def test_a_resumed_run_is_bit_identical_to_an_uninterrupted_one(tmp_path):
     from safetensors.torch import load_file
 
-    from tests.ppo.fakes import RowClockEnv
+    from tests.fakes.runner_envs import RowClockEnv
 
     # Episodes of exactly one rollout (8 steps), reset to a fixed state: the environment
     # stands at the checkpoint where a fresh reset puts it, so any learner state the
@@ -207,7 +207,7 @@ def test_truncation_bootstraps_from_the_final_state_and_the_old_goal(tmp_path, m
 
 @pytest.mark.parametrize("groups", [1, 2, 3])
 def test_grouped_stepping_keeps_every_row_in_order(tmp_path, groups):
-    from tests.ppo.fakes import RowClockEnv
+    from tests.fakes.runner_envs import RowClockEnv
 
     env = RowClockEnv(num_envs=6, max_episode_steps=5)
     _, rec = _train(tmp_path, steps=6 * 8 * 2, env=env, step_groups=groups)
@@ -229,7 +229,7 @@ def test_grouped_stepping_keeps_every_row_in_order(tmp_path, groups):
 def test_grouped_stepping_stores_rewards_and_values_per_row(tmp_path):
     from lookahead_ppo.runner import OnPolicyRunner
 
-    from tests.ppo.fakes import RowClockEnv
+    from tests.fakes.runner_envs import RowClockEnv
 
     env = RowClockEnv(num_envs=6, max_episode_steps=5)
     rec = Recorder()
@@ -258,7 +258,7 @@ def test_observation_statistics_see_each_step_once(tmp_path, groups):
     from lookahead_ppo.runner import OnPolicyRunner
 
     from lookahead_cli.nn.normalizer import RunningNormalizer
-    from tests.ppo.fakes import RowClockEnv
+    from tests.fakes.runner_envs import RowClockEnv
 
     env = RowClockEnv(num_envs=6, max_episode_steps=5)
     rec = Recorder()

@@ -1,52 +1,22 @@
-"""Fixtures of the sweep tests: the fake point plugins as an installed distribution, and
-one local Ray instance at tiny scale for the whole session."""
+"""Fixtures of the sweep tests: one local Ray instance at tiny scale for the whole session
+(the point plugins come from ``tests/conftest.py``)."""
 
 from __future__ import annotations
 
 import importlib
 import importlib.util
 import os
-import sys
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 
-ENTRY_POINTS = """\
-[lookahead.simulators]
-sweep-point = tests.sweeps.sweep_fakes:SweepPointSim
-
-[lookahead.policies]
-sweep-policy = tests.sweeps.sweep_fakes:SweepPolicyPlugin
-
-[lookahead.dynamics]
-sweep-model = tests.sweeps.sweep_fakes:SweepModelPlugin
-"""
-
-
-@pytest.fixture(scope="session")
-def fake_dist(tmp_path_factory) -> Path:
-    """A ``lookahead-sweep-tests`` distribution registering the point plugins.
-
-    It goes on ``sys.path`` for the session: pool workers (spawned with the driver's
-    ``sys.path``) and Ray workers (``PYTHONPATH``) discover it like any plugin.
-    """
-    root = tmp_path_factory.mktemp("sweep-site")
-    info = root / "lookahead_sweep_tests-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: lookahead-sweep-tests\n"
-                                   "Version: 0.1\nSummary: sweep test plugins\n")
-    (info / "entry_points.txt").write_text(ENTRY_POINTS)
-    sys.path.insert(0, str(root))
-    importlib.invalidate_caches()
-    yield root
-    sys.path.remove(str(root))
-
 
 @pytest.fixture(scope="session")
 def ray_local(fake_dist):
-    """A local Ray instance with one CPU and no dashboard (skipped without Ray)."""
+    """A local Ray instance with one CPU and no dashboard (skipped without Ray); its
+    workers find the test plugins through ``PYTHONPATH``."""
     if importlib.util.find_spec("ray") is None:
         pytest.skip("ray is not installed (pip install lookahead[ray])")
     import ray

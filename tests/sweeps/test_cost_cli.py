@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from lookahead_cli.cli import app
 from lookahead_cli.sweeps.tables import pareto_front
-from tests.sweeps.sweep_fakes import write_artifacts
+from tests.fakes.point import write_artifacts
 
 
 def test_pareto_front():
@@ -34,7 +34,7 @@ def brute_front(rows):
     return out
 
 
-def test_cost_end_to_end(tmp_path, fake_dist):
+def test_cost_end_to_end(tmp_path, fake_plugins):
     prun, drun = write_artifacts(tmp_path / "art", "cube")
     out = tmp_path / "cost"
     args = ["benchmark", "cost", "--policy-run", str(prun), "--dynamics-run", str(drun),
@@ -86,7 +86,7 @@ def test_cost_end_to_end(tmp_path, fake_dist):
     assert second["cells"]["skipped"] == 11 and second["rows"] == rows
 
 
-def test_cost_grid_errors(tmp_path, fake_dist):
+def test_cost_grid_errors(tmp_path, fake_plugins):
     prun, drun = write_artifacts(tmp_path / "art", "cube")
     runner = CliRunner()
     base = ["benchmark", "cost", "--policy-run", str(prun), "--dynamics-run", str(drun)]

@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from lookahead_cli.cli import app
 from lookahead_cli.sweeps import sources
-from tests.sweeps.sweep_fakes import write_artifacts
+from tests.fakes.point import write_artifacts
 
 PLAN_EVAL_FIELDS = ("method", "object", "actuation", "average_reward", "consecutive_successes",
                     "episode_length", "timesteps_per_success", "runtime_per_success_s",
@@ -19,7 +19,7 @@ TINY = ["--episodes", "3", "--num-envs", "2", "--trajectories", "32", "--horizon
         "--elites", "2"]
 
 
-GEN = ("generalize", "--sim", "sweep-point")
+GEN = ("generalize", "--sim", "point")
 
 
 def invoke(*args: str):
@@ -39,7 +39,7 @@ def one_line_error(result, code: int = 2) -> str:
 
 
 @pytest.fixture
-def artifacts(tmp_path, fake_dist, monkeypatch):
+def artifacts(tmp_path, fake_plugins, monkeypatch):
     root = tmp_path / "pretrained"
     for obj in ("cube", "egg", "parallelepiped"):
         write_artifacts(root, obj)
@@ -67,9 +67,11 @@ def test_density_sweep_resumes_with_identical_results(tmp_path, artifacts):
     # the physics really changed with density: PPO's reward differs between values
     ppo = [r["average_reward"]["mean"] for r in rows if r["method"] == "ppo"]
     assert len(set(ppo)) == 3
-    # the exact model at nominal density: planning beats the weak policy there
+    # the exact model at nominal density: planning reaches more goals than the weak
+    # policy there (each goal reached draws a new, far one, so the average reward of 3
+    # episodes is no measure of it)
     nominal = {r["method"]: r for r in rows if r["density"] == 1.0}
-    assert nominal["ppo-mpc"]["average_reward"]["mean"] > nominal["ppo"]["average_reward"]["mean"]
+    assert nominal["ppo-mpc"]["consecutive_successes"] > nominal["ppo"]["consecutive_successes"]
     assert first["cells"]["ran"] == 3 and first["cells"]["skipped"] == 0
     assert [g["density"] for g in first["gains"]] == [0.5, 1.0, 2.0]
     assert len(list((out / "cells").glob("*.json"))) == 3
@@ -103,7 +105,7 @@ def test_failed_cell_is_reported_retried_and_resumed(tmp_path, artifacts):
     flag = tmp_path / "crash-now"
     flag.write_text("")
     out = tmp_path / "gen"
-    args = ["generalize", "--sim", "sweep-point", "--object", "egg", "--density", "1,2,4",
+    args = ["generalize", "--sim", "point", "--object", "egg", "--density", "1,2,4",
             *TINY, "--workers", "0",
             "--retries", "1", "--set", "sim.options.crash_density=2",
             "--set", f"sim.options.crash_file={flag}", "--run-dir", str(out)]
@@ -132,7 +134,7 @@ def test_failed_cell_is_reported_retried_and_resumed(tmp_path, artifacts):
 
 def test_cross_object_guiding_with_shipped_artifacts(tmp_path, artifacts):
     report = json_report(invoke(
-        "generalize", "--sim", "sweep-point", "--policy-object", "cube", "--object",
+        "generalize", "--sim", "point", "--policy-object", "cube", "--object",
         "egg,parallelepiped", *TINY,
         "--workers", "0", "--run-dir", str(tmp_path / "x"), "--json"))
     assert report["sweep"] == "object"
@@ -164,7 +166,7 @@ def test_generalize_matches_plan_eval_on_the_same_cell(tmp_path, artifacts):
             assert g[key] == p[key], key
 
 
-SIZE_SWEEP = ["generalize", "--sim", "sweep-point", "--object", "egg", "--size", "0.8..1.2:3",
+SIZE_SWEEP = ["generalize", "--sim", "point", "--object", "egg", "--size", "0.8..1.2:3",
               *TINY, "--json"]
 
 
