@@ -9,14 +9,8 @@ import typer
 
 from ..stages.learn import LearnBenchConfig, learn_benchmark
 from .common import (
-    ConfigOpt,
-    DebugOpt,
-    DeviceOpt,
-    JsonOpt,
-    RunDirOpt,
-    SeedOpt,
-    SetOpt,
-    session_from,
+    Session,
+    command,
 )
 from .options import field_option
 
@@ -26,7 +20,9 @@ EveryOpt = field_option(LearnBenchConfig, "every", "--every")
 BudgetOpt = field_option(LearnBenchConfig, "budget", "--budget")
 
 
+@command("benchmark-learn")
 def learn(
+    session: Session,
     runs: Annotated[Optional[list[Path]], typer.Argument(
         help="train-policy run directories (their checkpoints/step_* are evaluated).",
         show_default=False)] = None,
@@ -34,9 +30,6 @@ def learn(
     num_envs: NumEnvsOpt = None,
     every: EveryOpt = None,
     budget: BudgetOpt = None,
-    config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None,
-    json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Goals per episode against training samples, one row per checkpoint and run.
 
@@ -46,10 +39,7 @@ def learn(
     new checkpoints). Writes report.md, report.json, learn.csv and learn.png. Example:
     lookahead benchmark learn runs/cube-a runs/cube-b --every 5 --budget 5000000
     """
-    session = session_from("benchmark-learn", config=config, set_=set_, run_dir=run_dir,
-                           seed=seed, device=device, json_out=json_out, debug=debug)
-    with session.guard():
-        layers = session.layers({
-            "runs": [str(p) for p in runs] if runs else None, "episodes": episodes,
-            "num_envs": num_envs, "every": every, "budget": budget})
-        session.show(learn_benchmark(layers, run_dir))
+    layers = session.layers({
+        "runs": [str(p) for p in runs] if runs else None, "episodes": episodes,
+        "num_envs": num_envs, "every": every, "budget": budget})
+    session.show(learn_benchmark(layers, session.run_dir))

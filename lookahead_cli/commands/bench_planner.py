@@ -31,14 +31,11 @@ from ..planning import bench
 from ..planning.lookahead import LookaheadPlanner
 from ..planning.plugin import PPO_GAMMA
 from .common import (
-    ConfigOpt,
-    DebugOpt,
     DynamicsRunOpt,
-    JsonOpt,
     PolicyRunOpt,
-    SetOpt,
+    Session,
+    command,
     err_console,
-    session_from,
 )
 from .options import field_option, flags
 
@@ -84,53 +81,50 @@ HorizonOpt = field_option(BenchPlannerConfig, "horizon", "--horizon", kind=list[
 AutocastOpt = field_option(BenchPlannerConfig, "autocast", "--autocast")
 
 
+@command("benchmark-planner", common=("config", "set_"))
 def planner(
+    session: Session,
     quick: Annotated[bool, typer.Option("--quick", help="Only N in {256, 1024} and H = 2.")]
     = False,
     trajectories: TrajectoriesOpt = None,
     horizon: HorizonOpt = None,
     autocast: AutocastOpt = None,
     policy_run: PolicyRunOpt = None, dynamics_run: DynamicsRunOpt = None,
-    config: ConfigOpt = None, set_: SetOpt = None,
-    json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Milliseconds per planning decision over (N, H) against a matmul roofline."""
-    session = session_from("benchmark-planner", config=config, set_=set_,
-                           json_out=json_out, debug=debug)
-    with session.guard():
-        given: dict[str, Any] = {"autocast": autocast, "trajectories": trajectories or None,
-                                 "horizon": horizon or None}
-        if quick:
-            for key, value in QUICK.items():
-                given[key] = given[key] or value
-        resolved = session.resolve(BenchPlannerConfig, flags=flags(
-            given, grid=("trajectories", "horizon")), load_plugins=False)
-        cfg = resolved.config
-        if cfg.device == "cuda":
-            raise UserError("benchmark planner measures CPU threads; use --set device=cpu")
-        torch.set_num_threads(cfg.torch_threads)
-        device = torch.device("cpu")
-        task, policy, dynamics, networks = _networks(cfg, policy_run, dynamics_run, device)
-        report = {"threads": cfg.torch_threads, "envs": cfg.envs, "elites": cfg.elites,
-                  "bootstrap": cfg.bootstrap,
-                  "device": "cpu", "torch": torch.__version__,
-                  "cpu_capability": torch.backends.cpu.get_cpu_capability(),
-                  "networks": networks, "rows": []}
-        modes = ["none", "bf16"] if cfg.autocast == "both" else [cfg.autocast]
-        for n in cfg.trajectories:
-            for h in cfg.horizon:
-                reference = None
-                for mode in modes:
-                    row, details = _measure(cfg, task, policy, dynamics, n, h, mode, device)
-                    if mode == "bf16" and reference is not None:
-                        row.update(_action_change(reference, details))
-                    reference = details if mode == "none" else reference
-                    report["rows"].append(row)
-                    err_console.print(
-                        f"N={n:5d} H={h:3d} {mode:4s}: {row['ms_per_decision']:9.2f} ms, "
-                        f"roofline {row['roofline_ms']:9.2f} ms, x{row['ratio']:.2f}",
-                        highlight=False)
-        session.finish(None, report, _markdown(report))
+    given: dict[str, Any] = {"autocast": autocast, "trajectories": trajectories or None,
+                             "horizon": horizon or None}
+    if quick:
+        for key, value in QUICK.items():
+            given[key] = given[key] or value
+    resolved = session.resolve(BenchPlannerConfig, flags=flags(
+        given, grid=("trajectories", "horizon")), load_plugins=False)
+    cfg = resolved.config
+    if cfg.device == "cuda":
+        raise UserError("benchmark planner measures CPU threads; use --set device=cpu")
+    torch.set_num_threads(cfg.torch_threads)
+    device = torch.device("cpu")
+    task, policy, dynamics, networks = _networks(cfg, policy_run, dynamics_run, device)
+    report = {"threads": cfg.torch_threads, "envs": cfg.envs, "elites": cfg.elites,
+              "bootstrap": cfg.bootstrap,
+              "device": "cpu", "torch": torch.__version__,
+              "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+              "networks": networks, "rows": []}
+    modes = ["none", "bf16"] if cfg.autocast == "both" else [cfg.autocast]
+    for n in cfg.trajectories:
+        for h in cfg.horizon:
+            reference = None
+            for mode in modes:
+                row, details = _measure(cfg, task, policy, dynamics, n, h, mode, device)
+                if mode == "bf16" and reference is not None:
+                    row.update(_action_change(reference, details))
+                reference = details if mode == "none" else reference
+                report["rows"].append(row)
+                err_console.print(
+                    f"N={n:5d} H={h:3d} {mode:4s}: {row['ms_per_decision']:9.2f} ms, "
+                    f"roofline {row['roofline_ms']:9.2f} ms, x{row['ratio']:.2f}",
+                    highlight=False)
+    session.finish(None, report, _markdown(report))
 
 
 def _task(cfg: BenchPlannerConfig) -> tuple[Task, str]:

@@ -26,7 +26,12 @@ from pydantic import Field
 
 from ..config import CommandConfig, SimulatorChoice
 from ..contracts import RawStepRate, WorkerProcesses
-from .common import ConfigOpt, DebugOpt, JsonOpt, SetOpt, SimOpt, err_console, session_from
+from .common import (
+    Session,
+    SimOpt,
+    command,
+    err_console,
+)
 from .options import field_option, flags
 
 TARGET_ONE_WORKER = 0.9
@@ -52,24 +57,21 @@ StepsOpt = field_option(BenchSimConfig, "steps", "--steps")
 RepeatsOpt = field_option(BenchSimConfig, "repeats", "--repeats")
 
 
+@command("benchmark-sim", plugins=("sim",), common=("config", "set_"))
 def sim(
+    session: Session,
     envs: EnvsOpt = None,
     steps: StepsOpt = None,
     repeats: RepeatsOpt = None,
     sim_name: SimOpt = None,
-    config: ConfigOpt = None, set_: SetOpt = None,
-    json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Simulator speed: a plain loop against the vector env with 1 and 2 workers."""
-    session = session_from("benchmark-sim", config=config, set_=set_, sim=sim_name,
-                           json_out=json_out, debug=debug)
-    with session.guard():
-        resolved = session.resolve(BenchSimConfig, flags=flags(
-            {"envs": envs, "steps": steps, "repeats": repeats}))
-        cfg = resolved.config
-        factory, options = resolved.factory("sim"), resolved.options("sim")
-        report = _measure(cfg, factory, options)
-        session.finish(None, report, _markdown(report))
+    resolved = session.resolve(BenchSimConfig, flags=flags(
+        {"envs": envs, "steps": steps, "repeats": repeats}))
+    cfg = resolved.config
+    factory, options = resolved.factory("sim"), resolved.options("sim")
+    report = _measure(cfg, factory, options)
+    session.finish(None, report, _markdown(report))
 
 
 def _measure(cfg: BenchSimConfig, factory: Any, options: Any) -> dict[str, Any]:

@@ -29,18 +29,10 @@ from .. import checks, runs, training
 from ..contracts import TrainingOutcome
 from ..stages.train import TrainPolicyConfig
 from .common import (
-    ConfigOpt,
-    DebugOpt,
-    DeviceOpt,
-    JsonOpt,
     ObjectOpt,
-    PolicyOpt,
-    RunDirOpt,
-    SeedOpt,
-    SetOpt,
-    SimOpt,
+    Session,
+    command,
     err_console,
-    session_from,
 )
 from .options import field_option, flags
 
@@ -74,32 +66,27 @@ StepsOpt = field_option(BenchTrainConfig, "steps", "--steps")
 NumEnvsOpt = field_option(BenchTrainConfig, "num_envs", "--num-envs")
 
 
+@command("benchmark-train", plugins=("sim", "policy"))
 def train(
+    session: Session,
     object: ObjectOpt = None,
     steps: StepsOpt = None,
     num_envs: NumEnvsOpt = None,
-    config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, sim: SimOpt = None,
-    policy: PolicyOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Samples/s of end-to-end training (after its first iteration) and of the same
     environment with random actions."""
-    session = session_from("benchmark-train", config=config, set_=set_, run_dir=run_dir,
-                           seed=seed, device=device, json_out=json_out, debug=debug,
-                           sim=sim, policy=policy)
-    with session.guard():
-        resolved = session.resolve(BenchTrainConfig, flags=flags({
-            "object": object, "steps": steps, "num_envs": num_envs}))
-        cfg: BenchTrainConfig = resolved.config
-        device_t = runs.resolve_device(cfg.device)
-        if cfg.torch_threads:
-            torch.set_num_threads(cfg.torch_threads)
-        runs.seed_everything(cfg.seed)
-        with tempfile.TemporaryDirectory(prefix="lookahead-bench-train-") as tmp:
-            run = runs.RunDir(Path(run_dir) if run_dir else Path(tmp) / "run",
-                              "benchmark-train")
-            report = _bench(run, resolved, cfg, device_t)
-        session.finish(None, report)
+    resolved = session.resolve(BenchTrainConfig, flags=flags({
+        "object": object, "steps": steps, "num_envs": num_envs}))
+    cfg: BenchTrainConfig = resolved.config
+    device_t = runs.resolve_device(cfg.device)
+    if cfg.torch_threads:
+        torch.set_num_threads(cfg.torch_threads)
+    runs.seed_everything(cfg.seed)
+    with tempfile.TemporaryDirectory(prefix="lookahead-bench-train-") as tmp:
+        run = runs.RunDir(Path(session.run_dir) if session.run_dir else Path(tmp) / "run",
+                          "benchmark-train")
+        report = _bench(run, resolved, cfg, device_t)
+    session.finish(None, report)
 
 
 class _Interleaved:

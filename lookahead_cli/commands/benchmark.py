@@ -9,18 +9,10 @@ from ..sweeps.grid import parse_grid, parse_names
 from . import bench_learn, bench_planner, bench_sim, bench_train
 from .common import (
     ActuationOpt,
-    ConfigOpt,
-    DebugOpt,
-    DeviceOpt,
     DynamicsRunOpt,
-    InheritedSimOpt,
-    JsonOpt,
-    PlannerOpt,
     PolicyRunOpt,
-    RunDirOpt,
-    SeedOpt,
-    SetOpt,
-    session_from,
+    Session,
+    command,
 )
 from .generalize import EpisodesOpt, NumEnvsOpt, ObjectsOpt
 from .options import as_str, flags
@@ -47,7 +39,9 @@ app.command("learn")(bench_learn.learn)
 
 
 @app.command("cost")
+@command("benchmark-cost", plugins=("inherited_sim", "planner"))
 def cost(
+    session: Session,
     object: ObjectsOpt = None,
     actuation: ActuationOpt = None,
     policy_run: PolicyRunOpt = None,
@@ -62,9 +56,6 @@ def cost(
     workers: WorkersOpt = None,
     address: AddressOpt = None,
     retries: RetriesOpt = None,
-    config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, sim: InheritedSimOpt = None,
-    planner: PlannerOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
 ) -> None:
     """Seconds per step and runtime per success of PPO and PPO-MPC over (H, N, E).
 
@@ -75,19 +66,15 @@ def cost(
     not compete; run again with the same --run-dir to skip finished cells. Writes
     report.md, report.json, results.csv and cost.png.
     """
-    session = session_from("benchmark-cost", config=config, set_=set_, run_dir=run_dir,
-                           seed=seed, device=device, json_out=json_out, debug=debug, sim=sim,
-                           planner=planner)
-    with session.guard():
-        grids = {name: parse_grid(value, f"--{name}", integer=True, positive=True)
-                 if value is not None else None
-                 for name, value in (("horizon", horizon), ("trajectories", trajectories),
-                                     ("elites", elites))}
-        objects = parse_names(object, "--object") if object is not None else None
-        layers = session.layers({
-            **flags({"object": objects, **grids}, grid=("object", *grids)),
-            **flags({"actuation": actuation, "policy_run": as_str(policy_run),
-                     "dynamics_run": as_str(dynamics_run), "episodes": episodes,
-                     "num_envs": num_envs, "timing_steps": timing_steps}),
-            **sweep_flags(executor, workers, address, retries)})
-        session.show(cost_stage(layers, run_dir))
+    grids = {name: parse_grid(value, f"--{name}", integer=True, positive=True)
+             if value is not None else None
+             for name, value in (("horizon", horizon), ("trajectories", trajectories),
+                                 ("elites", elites))}
+    objects = parse_names(object, "--object") if object is not None else None
+    layers = session.layers({
+        **flags({"object": objects, **grids}, grid=("object", *grids)),
+        **flags({"actuation": actuation, "policy_run": as_str(policy_run),
+                 "dynamics_run": as_str(dynamics_run), "episodes": episodes,
+                 "num_envs": num_envs, "timing_steps": timing_steps}),
+        **sweep_flags(executor, workers, address, retries)})
+    session.show(cost_stage(layers, session.run_dir))

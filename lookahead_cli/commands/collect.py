@@ -7,22 +7,16 @@ from typing import Annotated, Optional
 
 import typer
 
+from ..stages.base import StageReport
 from ..stages.collect import CollectConfig, merge_shards
 from ..stages.collect import collect as collect_stage
 from .common import (
     ActuationOpt,
-    ConfigOpt,
-    DebugOpt,
     DensityOpt,
-    DeviceOpt,
-    InheritedSimOpt,
-    JsonOpt,
     ObjectOpt,
-    RunDirOpt,
-    SeedOpt,
-    SetOpt,
+    Session,
     SizeOpt,
-    session_from,
+    command,
 )
 from .options import as_str, field_option, flags
 
@@ -40,7 +34,9 @@ ForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite --out, write 
                                         "non-empty --run-dir.")]
 
 
+@command("collect", plugins=("inherited_sim",))
 def collect(
+    session: Session,
     policy_run: PolicyRunOpt = None,
     object: ObjectOpt = None,
     actuation: ActuationOpt = None,
@@ -53,10 +49,7 @@ def collect(
     workers: WorkersOpt = None,
     merge: MergeOpt = None,
     force: ForceOpt = False,
-    config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, sim: InheritedSimOpt = None,
-    json_out: JsonOpt = False, debug: DebugOpt = False,
-) -> None:
+) -> StageReport:
     """Collect a transition dataset (HDF5) with an exploratory policy.
 
     Samples the trained policy of --policy-run (plus --noise); without --policy-run,
@@ -64,15 +57,10 @@ def collect(
     worker writes a shard, merged at the end; after a Ctrl-C the partial shards are kept
     and `lookahead collect --merge SHARD ... --out FILE` merges them.
     """
-    session = session_from("collect", config=config, set_=set_, run_dir=run_dir, seed=seed,
-                           device=device, json_out=json_out, debug=debug, sim=sim)
-    with session.guard():
-        layers = session.layers(flags({
-            "policy_run": as_str(policy_run), "object": object, "actuation": actuation,
-            "density": density, "size": size, "transitions": transitions, "noise": noise,
-            "out": as_str(out), "num_envs": num_envs, "workers": workers}))
-        if merge:
-            session.show(merge_shards(layers, list(merge), run_dir, force))
-        else:
-            session.show(collect_stage(layers, run_dir, force))
-
+    layers = session.layers(flags({
+        "policy_run": as_str(policy_run), "object": object, "actuation": actuation,
+        "density": density, "size": size, "transitions": transitions, "noise": noise,
+        "out": as_str(out), "num_envs": num_envs, "workers": workers}))
+    if merge:
+        return merge_shards(layers, list(merge), session.run_dir, force)
+    return collect_stage(layers, session.run_dir, force)

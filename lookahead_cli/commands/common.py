@@ -1,12 +1,16 @@
 """What every subcommand shares: its options, its config layers, error handling and
 report output.
 
-A command parses its flags, calls one stage (:mod:`lookahead_cli.stages`) and prints
-the report::
+A command parses its flags, calls one stage (:mod:`lookahead_cli.stages`) and returns
+its report, which :func:`command` prints::
 
-    session = session_from("collect", config=config, set_=set_, ...)
-    with session.guard():
-        session.show(stages.collect(session.layers({"transitions": transitions}), ...))
+    @command("collect", plugins=("inherited_sim",))
+    def collect(session: Session, transitions: TransitionsOpt = None) -> StageReport:
+        return stages.collect(session.layers(flags({"transitions": transitions})),
+                              session.run_dir)
+
+:func:`command` adds the options every command shares (``--config``, ``--set``,
+``--run-dir``, ``--seed``, ``--device``, the plugin flags, ``--json``, ``--debug``).
 
 ``guard`` turns a :class:`~lookahead_cli.errors.UserError` into one line on stderr and
 exit code 2 (a traceback with ``--debug``).

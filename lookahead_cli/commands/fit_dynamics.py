@@ -7,20 +7,14 @@ from typing import Annotated
 
 import typer
 
+from ..stages.base import StageReport
 from ..stages.fit import fit_dynamics as fit_stage
 from .common import (
-    ConfigOpt,
     DatasetOpt,
-    DebugOpt,
-    DeviceOpt,
-    DynamicsOpt,
-    JsonOpt,
-    RunDirOpt,
-    SeedOpt,
-    SetOpt,
-    session_from,
+    Session,
+    command,
 )
-from .options import flags
+from .options import as_str, flags
 
 EpochsOpt = Annotated[int | None, typer.Option(
     "--epochs", help="Maximum epochs (sets dynamics.options.max_epochs) (default: the "
@@ -28,14 +22,13 @@ EpochsOpt = Annotated[int | None, typer.Option(
 ForceOpt = Annotated[bool, typer.Option("--force", help="Write into a non-empty --run-dir.")]
 
 
+@command("fit-dynamics", plugins=("dynamics",))
 def fit_dynamics(
+    session: Session,
     dataset: DatasetOpt = None,
     epochs: EpochsOpt = None,
     force: ForceOpt = False,
-    config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, dynamics: DynamicsOpt = None,
-    json_out: JsonOpt = False, debug: DebugOpt = False,
-) -> None:
+) -> StageReport:
     """Fit a dynamics model (mlp or modular) on a transition dataset; report its errors.
 
     Early stopping on the validation loss; the report is the paper's table (RMSE on the
@@ -43,10 +36,5 @@ def fit_dynamics(
     1, 2, 5 and 20 steps on held-out episodes, and a plot of predicted against true
     trajectories.
     """
-    session = session_from("fit-dynamics", config=config, set_=set_, run_dir=run_dir,
-                           seed=seed, device=device, json_out=json_out, debug=debug,
-                           dynamics=dynamics)
-    with session.guard():
-        layers = session.layers(flags({
-            "dataset": str(dataset) if dataset is not None else None, "epochs": epochs}))
-        session.show(fit_stage(layers, run_dir, force))
+    return fit_stage(session.layers(flags({
+        "dataset": as_str(dataset), "epochs": epochs})), session.run_dir, force)

@@ -6,24 +6,17 @@ from typing import Annotated, Optional
 
 import typer
 
+from ..stages.base import StageReport
 from ..stages.sweep import generalize as generalize_stage
 from ..sweeps.generalize import GeneralizeConfig
 from ..sweeps.grid import parse_grid, parse_names
 from ..sweeps.options import GRID_HELP
 from .common import (
     ActuationOpt,
-    ConfigOpt,
-    DebugOpt,
-    DeviceOpt,
     DynamicsRunOpt,
-    InheritedSimOpt,
-    JsonOpt,
-    PlannerOpt,
     PolicyRunOpt,
-    RunDirOpt,
-    SeedOpt,
-    SetOpt,
-    session_from,
+    Session,
+    command,
 )
 from .options import as_str, field_option, flags
 from .sweep_flags import (
@@ -51,7 +44,9 @@ EpisodesOpt = field_option(GeneralizeConfig, "episodes", "--episodes",
 NumEnvsOpt = field_option(GeneralizeConfig, "num_envs", "--num-envs", note="Per cell.")
 
 
+@command("generalize", plugins=("inherited_sim", "planner"))
 def generalize(
+    session: Session,
     object: ObjectsOpt = None,
     policy_object: PolicyObjectOpt = None,
     actuation: ActuationOpt = None,
@@ -68,10 +63,7 @@ def generalize(
     workers: WorkersOpt = None,
     address: AddressOpt = None,
     retries: RetriesOpt = None,
-    config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, sim: InheritedSimOpt = None,
-    planner: PlannerOpt = None, json_out: JsonOpt = False, debug: DebugOpt = False,
-) -> None:
+) -> StageReport:
     """PPO against PPO-MPC as the object changes: the paper's generalization tables.
 
     One sweep per run: --density GRID or --size GRID on one object, with the policy and
@@ -82,23 +74,15 @@ def generalize(
     <run>/cells/<id>.json; run again with the same --run-dir to skip finished cells.
     Writes report.md, report.json, results.csv, table.csv and generalize.png.
     """
-    session = session_from("generalize", config=config, set_=set_, run_dir=run_dir,
-                           seed=seed, device=device, json_out=json_out, debug=debug, sim=sim,
-                           planner=planner)
-    with session.guard():
-        layers = session.layers({
-            **flags({"object": parse_names(object, "--object") if object is not None
-                     else None,
-                     "density": parse_grid(density, "--density", positive=True)
-                     if density is not None else None,
-                     "size": parse_grid(size, "--size", positive=True)
-                     if size is not None else None}, grid=("object", "density", "size")),
-            **flags({"actuation": actuation, "policy_run": as_str(policy_run),
-                     "dynamics_run": as_str(dynamics_run), "horizon": horizon,
-                     "trajectories": trajectories, "elites": elites, "episodes": episodes,
-                     "num_envs": num_envs}),
-            **flags({"policy_object": policy_object}),
-            **sweep_flags(executor, workers, address, retries),
-        })
-        session.show(generalize_stage(layers, run_dir))
-
+    return generalize_stage(session.layers({
+        **flags({"object": parse_names(object, "--object") if object is not None else None,
+                 "density": parse_grid(density, "--density", positive=True)
+                 if density is not None else None,
+                 "size": parse_grid(size, "--size", positive=True)
+                 if size is not None else None}, grid=("object", "density", "size")),
+        **flags({"actuation": actuation, "policy_run": as_str(policy_run),
+                 "dynamics_run": as_str(dynamics_run), "horizon": horizon,
+                 "trajectories": trajectories, "elites": elites, "episodes": episodes,
+                 "num_envs": num_envs, "policy_object": policy_object}),
+        **sweep_flags(executor, workers, address, retries),
+    }), session.run_dir)

@@ -6,22 +6,16 @@ from typing import Annotated
 
 import typer
 
+from ..stages.base import StageReport
 from ..stages.evaluate import PlanEvalConfig
 from ..stages.evaluate import plan_eval as plan_eval_stage
 from .common import (
     ActuationOpt,
-    ConfigOpt,
-    DebugOpt,
-    DeviceOpt,
     DynamicsRunOpt,
-    JsonOpt,
     ObjectOpt,
-    PlannerOpt,
     PolicyRunOpt,
-    RunDirOpt,
-    SeedOpt,
-    SetOpt,
-    session_from,
+    Session,
+    command,
 )
 from .options import as_str, field_option, flags
 
@@ -36,7 +30,9 @@ VideoOpt = Annotated[bool, typer.Option(
     "--video", help="Write episode.gif (PPO left, PPO-MPC right, same start).")]
 
 
+@command("plan-eval", plugins=("planner",))
 def plan_eval(
+    session: Session,
     object: ObjectOpt = None,
     actuation: ActuationOpt = None,
     policy_run: PolicyRunOpt = None,
@@ -47,10 +43,7 @@ def plan_eval(
     episodes: EpisodesOpt = None,
     num_envs: NumEnvsOpt = None,
     video: VideoOpt = False,
-    config: ConfigOpt = None, set_: SetOpt = None, run_dir: RunDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, planner: PlannerOpt = None,
-    json_out: JsonOpt = False, debug: DebugOpt = False,
-) -> None:
+) -> StageReport:
     """Run PPO and PPO-MPC on the same seeds, starts and goals; print the paper's table.
 
     The simulator and its options come from the policy run; --object and --set
@@ -62,13 +55,9 @@ def plan_eval(
     report.json, results.csv, episodes.csv and plan_eval.png (and episode.gif with
     --video) into the run directory.
     """
-    session = session_from("plan-eval", config=config, set_=set_, run_dir=run_dir, seed=seed,
-                           device=device, json_out=json_out, debug=debug, planner=planner)
-    with session.guard():
-        layers = session.layers(flags({
-            "object": object, "actuation": actuation,
-            "policy_run": as_str(policy_run), "dynamics_run": as_str(dynamics_run),
-            "horizon": horizon, "trajectories": trajectories, "elites": elites,
-            "episodes": episodes, "num_envs": num_envs, "video": video or None}))
-        session.show(plan_eval_stage(layers, run_dir))
-
+    return plan_eval_stage(session.layers(flags({
+        "object": object, "actuation": actuation,
+        "policy_run": as_str(policy_run), "dynamics_run": as_str(dynamics_run),
+        "horizon": horizon, "trajectories": trajectories, "elites": elites,
+        "episodes": episodes, "num_envs": num_envs, "video": video or None})),
+        session.run_dir)

@@ -8,12 +8,10 @@ from typing import Annotated, Optional
 import typer
 
 from ..reproduce.study import reproduce as study
+from ..stages.base import StageReport
 from .common import (
-    ConfigOpt,
-    DebugOpt,
-    JsonOpt,
-    SetOpt,
-    session_from,
+    Session,
+    command,
 )
 
 ProfileOpt = Annotated[Optional[str], typer.Option(
@@ -34,26 +32,26 @@ ShipToOpt = Annotated[Optional[Path], typer.Option(
 StudyDirOpt = Annotated[Optional[Path], typer.Option(
     "--run-dir", help="The study directory; the same one resumes the study (default: "
     "runs/reproduce/<profile name>).", show_default=False)]
-SeedOpt = Annotated[Optional[int], typer.Option(
+StudySeedOpt = Annotated[Optional[int], typer.Option(
     "--seed", help="Seed of every stage (default: the profile's).", show_default=False)]
-DeviceOpt = Annotated[Optional[str], typer.Option(
+StudyDeviceOpt = Annotated[Optional[str], typer.Option(
     "--device", help="auto, cpu or cuda for every stage (default: the profile's).",
     show_default=False)]
 DryRunOpt = Annotated[bool, typer.Option(
     "--dry-run", help="Say which stages would run or be skipped, and why; run nothing.")]
 
 
+@command("reproduce", replace={"run_dir": StudyDirOpt, "seed": StudySeedOpt,
+                               "device": StudyDeviceOpt})
 def reproduce(
+    session: Session,
     profile: ProfileOpt = None,
     objects: ObjectsOpt = None,
     actuations: ActuationsOpt = None,
     ship: ShipOpt = False,
     ship_to: ShipToOpt = None,
     dry_run: DryRunOpt = False,
-    config: ConfigOpt = None, set_: SetOpt = None, run_dir: StudyDirOpt = None,
-    seed: SeedOpt = None, device: DeviceOpt = None, json_out: JsonOpt = False,
-    debug: DebugOpt = False,
-) -> None:
+) -> StageReport:
     """Run the whole study: train-policy, collect, fit-dynamics, plan-eval, generalize and
     benchmark cost for each object and actuation, then write the study report.
 
@@ -65,9 +63,6 @@ def reproduce(
     (e.g. --set fit.epochs=5). Writes report.md and report.json (every table with the
     paper's figures beside ours and the command of each) into the run directory.
     """
-    session = session_from("reproduce", config=config, set_=set_, run_dir=run_dir, seed=seed,
-                           device=device, json_out=json_out, debug=debug)
-    with session.guard():
-        layers = session.layers({"objects": objects, "actuations": actuations})
-        session.show(study(layers, profile=profile, run_dir=run_dir, dry_run=dry_run,
-                           ship_to=ship_to, ship_runs=ship))
+    layers = session.layers({"objects": objects, "actuations": actuations})
+    return study(layers, profile=profile, run_dir=session.run_dir, dry_run=dry_run,
+                 ship_to=ship_to, ship_runs=ship)
