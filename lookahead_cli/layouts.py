@@ -61,9 +61,10 @@ RESERVED: dict[str, Reserved] = {
         "MAE reported in m; plotted; the paper's error table"),
     "object_quat": Reserved(
         4, "object orientation, unit quaternion in (x, y, z, w) order (scalar last)",
-        "renormalised by the mlp/modular models after each prediction; its sign is "
-        "aligned (q and -q are one rotation) before errors are taken; an extra "
-        "orientation error in rad (`orientation_rad`); plotted"),
+        "the mlp/modular models put the next quaternion in the current one's hemisphere "
+        "for their targets and renormalise their predictions; errors align its sign "
+        "first (q and -q are one rotation) and add an orientation error in rad "
+        "(`orientation_rad`); plotted"),
     "object_linvel": Reserved(
         3, "object linear velocity (m/s)", "MAE reported in m/s; plotted"),
     "object_angvel": Reserved(

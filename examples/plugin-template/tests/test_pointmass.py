@@ -7,12 +7,12 @@ import json
 
 import numpy as np
 import pytest
-import torch
 from lookahead_pointmass.sim import PointMassOptions, PointMassSimulator
 from typer.testing import CliRunner
 
 from lookahead_cli import registry
 from lookahead_cli.cli import app
+from lookahead_cli.plugin_check import SimCheckOptions, check_simulator
 
 runner = CliRunner()
 
@@ -23,36 +23,31 @@ def test_entry_points_register_both_plugins():
     assert isinstance(registry.load("simulator", "pointmass"), PointMassSimulator)
 
 
-def test_env_reward_equals_task_reward_and_autoreset():
+def test_the_simulator_keeps_its_contract():
+    """`lookahead check`'s library function: reward equals task.reward through
+    terminations and time-outs, final_state on autoreset, same seed same trajectories,
+    shapes and dtypes. Run it on your own simulator first."""
+    report = check_simulator(PointMassSimulator(), PointMassOptions(), SimCheckOptions())
+    assert report.ok, report.lines()
+    assert report.coverage["terminated"] > 0 and report.coverage["truncated"] > 0
+
+
+def test_lookahead_check_passes_on_both_plugins():
+    for args in (["check", "sim", "pointmass", "--set", "sim.options.damping=0.5"],
+                 ["check", "dynamics", "linear", "--sim", "pointmass"]):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 0, (args, result.output)
+        assert "every check passed" in result.stdout
+
+
+def test_new_episodes_start_at_rest():
     env = PointMassSimulator().make_env(PointMassOptions(), num_envs=5, seed=3)
-    state, goal = env.reset(seed=3)
+    env.reset(seed=3)
     rng = np.random.default_rng(0)
-    ended = 0
     for _ in range(250):
-        action = rng.uniform(-1, 1, (5, 2)).astype(np.float32)
-        res = env.step(action)
-        expect = env.task.reward(torch.from_numpy(state), torch.from_numpy(action),
-                                 torch.from_numpy(res.info["final_state"]),
-                                 torch.from_numpy(goal)).numpy()
-        np.testing.assert_allclose(res.reward, expect, atol=1e-5)
+        res = env.step(rng.uniform(-1, 1, (5, 2)).astype(np.float32))
         done = res.terminated | res.truncated
-        ended += int(done.sum())
-        assert np.isnan(res.info["episode_return"][~done]).all()
-        assert (res.state[done, 2:4] == 0).all()  # new episodes start at rest
-        state, goal = res.state, res.goal
-    assert ended >= 5
-
-
-def test_same_seed_same_trajectory():
-    def rollout():
-        env = PointMassSimulator().make_env(PointMassOptions(), num_envs=3, seed=9)
-        s, _ = env.reset(seed=9)
-        out = [s]
-        for t in range(30):
-            out.append(env.step(np.full((3, 2), np.sin(t), np.float32)).state)
-        return np.stack(out)
-
-    np.testing.assert_array_equal(rollout(), rollout())
+        assert (res.state[done, 2:4] == 0).all()
 
 
 @pytest.fixture(scope="module")
@@ -92,5 +87,8 @@ def test_pipeline_runs_on_the_template(pipeline):
     assert reports["fit-dynamics"]["open_loop"]["1"]["rmse"] < 1e-4
     methods = [row["method"] for row in reports["plan-eval"]["rows"]]
     assert methods == ["ppo", "ppo-mpc"]
+    layout = json.loads((root / "dyn" / "layout.json").read_text())  # names, not sizes only
+    assert [c["name"] for c in layout["layout"]["components"]] == ["pos", "vel",
+                                                                   "prev_action"]
     manifest = json.loads((root / "dyn" / "manifest.json").read_text())
     assert manifest["plugins"]["dynamics"]["distribution"] == "lookahead-pointmass"
