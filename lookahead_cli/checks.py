@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
+from pydantic import BaseModel
 
 from .contracts import (
     CurriculumEnv,
@@ -36,6 +37,7 @@ from .contracts import (
     ParameterCount,
     PluginFactory,
     Policy,
+    SimulatorPlugin,
     StepResult,
     TrainingOutcome,
     VectorEnv,
@@ -255,7 +257,8 @@ def label_of(factory: PluginFactory) -> str:
     return factory.plugin_label or f"plugin {type(factory).__name__}"
 
 
-def make_env(factory: Any, options: Any, num_envs: int, seed: int) -> VectorEnv:
+def make_env(factory: SimulatorPlugin, options: BaseModel, num_envs: int,
+             seed: int) -> VectorEnv:
     """``factory.make_env`` with its results shape-checked (the core's way to start one)."""
     return checked_env(factory.make_env(options, num_envs, seed), label_of(factory))
 
@@ -274,7 +277,9 @@ class CheckedPolicy(Policy):
         check_shape(self.label, "act() actions", out, (obs.shape[0], self.action_size))
         return out
 
-    def distribution_and_value(self, obs: torch.Tensor) -> tuple[Any, torch.Tensor]:
+    def distribution_and_value(
+        self, obs: torch.Tensor
+    ) -> tuple[torch.distributions.Distribution, torch.Tensor]:
         dist, value = call(self.label, "distribution_and_value()",
                            self.inner.distribution_and_value, obs)
         check_shape(self.label, "distribution_and_value() value", value, (obs.shape[0],))
