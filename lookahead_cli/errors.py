@@ -42,3 +42,16 @@ class PluginError(UserError):
         merge = " ".join(f"--merge {p}" for p in self.partial_files)
         return (f"{base}; kept what was collected in {', '.join(self.partial_files)} "
                 f"(merge with `lookahead collect {merge} --out FILE`)")
+
+
+class RemoteTraceback(Exception):
+    """The traceback, as text, of an exception raised in another process (a worker);
+    chained under the :class:`PluginError` the parent raises, so that ``--debug`` and
+    the run's ``error.log`` show where the plugin failed."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__(text)
+        self.text = text
+
+    def __str__(self) -> str:
+        return f"\n\n{self.text}"

@@ -261,18 +261,19 @@ class _First:
     def __init__(self) -> None:
         self.detail: str | None = None
         self.count = 0
+        self.error: BaseException | None = None
 
-    def fail(self, detail: str) -> None:
+    def fail(self, detail: str, error: BaseException | None = None) -> None:
         self.count += 1
         if self.detail is None:
-            self.detail = detail
+            self.detail, self.error = detail, error
 
     def result(self, report: CheckReport, name: str, passed: str) -> None:
         if self.detail is None:
             report.add(name, "pass", passed)
         else:
             more = f" ({self.count} failing steps)" if self.count > 1 else ""
-            report.add(name, "fail", self.detail + more)
+            report.add(name, "fail", self.detail + more, self.error)
 
 
 class _Rollout:
@@ -371,10 +372,16 @@ class _Rollout:
                 and np.isfinite(res.reward).all() and np.isfinite(nxt).all()):
             f["finite"].fail(f"step {t}: non-finite state, goal, reward or final_state")
             return False
-        with torch.no_grad():
-            want = task.reward(_t(state), _t(action), _t(nxt), _t(goal)).double().numpy()
-            success = task.success(_t(nxt), _t(goal)).numpy().astype(bool)
-            fallen = task.fallen(_t(nxt)).numpy().astype(bool)
+        try:
+            with torch.no_grad():
+                want = self._task("reward", "task.reward()", task.reward, _t(state),
+                                  _t(action), _t(nxt), _t(goal)).double().numpy()
+                success = self._task("success", "task.success()", task.success, _t(nxt),
+                                     _t(goal)).numpy().astype(bool)
+                fallen = self._task("terminated", "task.fallen()", task.fallen,
+                                    _t(nxt)).numpy().astype(bool)
+        except _Raised:
+            return False
         got = res.reward.astype(np.float64)
         bad = ~np.isclose(got, want, atol=self.s.atol, rtol=self.s.rtol)
         if bad.any():
@@ -415,6 +422,14 @@ class _Rollout:
         self.ret[done] = 0.0
         self.succ[done] = 0
         return True
+
+    def _task(self, check: str, what: str, fn: Any, *args: Any) -> Any:
+        """A task function's result; its exception fails ``check``."""
+        try:
+            return fn(*args)
+        except Exception as exc:  # noqa: BLE001 - a plugin fault is a failed check
+            self.first[check].fail(f"{what} raised {type(exc).__name__}: {exc}", exc)
+            raise _Raised from exc
 
     def _episode_stats(self, t: int, res: StepResult, done: np.ndarray) -> None:
         info, f = res.info, self.first["episode_stats"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import math
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +46,8 @@ class ShardJob:
         deterministic: take the policy's mean action instead of sampling it.
         attrs: dataset attributes shared by every shard.
         overwrite: replace an existing ``path``.
+        sim_label: how errors name the simulator plugin (its entry point and
+            distribution; empty: by its class).
     """
 
     index: int
@@ -61,6 +64,7 @@ class ShardJob:
     deterministic: bool = False
     attrs: dict[str, Any] = field(default_factory=dict)
     overwrite: bool = False
+    sim_label: str = ""
 
 
 def import_target(target: str) -> Any:
@@ -134,6 +138,7 @@ def run_shard(job: ShardJob, factory: Any = None, policy: Any = None,
 
     if factory is None:
         factory = import_target(job.sim_target)
+        factory.plugin_label = job.sim_label or None
     options = factory.Options.model_validate(job.sim_options)
     if policy is None and job.policy_run is not None:
         from ..artifacts import load_policy_run
@@ -239,6 +244,8 @@ def worker_main(job: ShardJob, queue: Any) -> None:
         if pending:
             queue.put(("progress", job.index, pending))
         queue.put(("done", job.index, summary))
+    except PluginError as exc:  # the parent raises it again, with this traceback
+        queue.put(("fault", job.index, (str(exc), "".join(traceback.format_exception(exc)))))
     except UserError as exc:
         queue.put(("error", job.index, str(exc)))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent as one line

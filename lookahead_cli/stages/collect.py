@@ -29,7 +29,7 @@ from ..console import err_console
 from ..data.collector import UNIFORM, ShardJob, check_policy, run_shard, worker_main
 from ..data.merge import merge_datasets
 from ..data.reader import TransitionDataset
-from ..errors import UserError
+from ..errors import PluginError, RemoteTraceback, UserError
 from .base import EXIT_INTERRUPTED, Layers, StageReport, finish_run, open_run
 from .fit import check_run_dir
 
@@ -125,7 +125,8 @@ def _collect(resolved: Resolved, pr: Any, run_dir: Path | None, force: bool) -> 
         path=str(out if cfg.workers == 1 else run.file("shards") / f"shard-{k:03d}.h5"),
         policy_run=str(pr.path) if pr is not None else None, device=str(device),
         noise=cfg.noise, deterministic=cfg.deterministic, attrs=attrs,
-        overwrite=force or cfg.workers > 1) for k in range(cfg.workers) if shares[k] > 0]
+        overwrite=force or cfg.workers > 1, sim_label=entry.label)
+        for k in range(cfg.workers) if shares[k] > 0]
     total = sum(math.ceil(j.transitions / j.num_envs) * j.num_envs for j in jobs)
     policy_text = f"policy {pr.path}" if pr is not None else "uniform random actions"
     err_console.print(f"collecting {total} transitions from {cfg.sim.name} "
@@ -187,6 +188,7 @@ def _run_workers(jobs: list[ShardJob], advance: Any) -> list[dict[str, Any]]:
         p.start()
     summaries: dict[int, dict[str, Any]] = {}
     error: str | None = None
+    fault: str | None = None
     try:
         while len(summaries) < len(procs):
             try:
@@ -203,14 +205,19 @@ def _run_workers(jobs: list[ShardJob], advance: Any) -> list[dict[str, Any]]:
             elif kind == "done":
                 summaries[index] = payload
             else:
-                error = error or f"worker {index}: {payload}"
-                summaries[index] = {"interrupted": True, "path": None, "error": payload}
+                text = payload[0] if kind == "fault" else payload
+                if kind == "fault" and error is None:
+                    fault = payload[1]
+                error = error or f"worker {index}: {text}"
+                summaries[index] = {"interrupted": True, "path": None, "error": text}
                 for k, p in procs.items():  # the others keep partial shards
                     if k not in summaries and p.is_alive():
                         p.terminate()
     finally:
         for p in procs.values():
             p.join(timeout=30)
+    if fault is not None:  # a plugin fault in a worker: exit code 1, its traceback chained
+        raise PluginError(f"collect: {error}") from RemoteTraceback(fault)
     if error is not None:
         raise UserError(f"collect: {error}")
     return [summaries[j.index] for j in jobs]

@@ -176,3 +176,17 @@ def test_a_reserved_name_of_the_wrong_size_is_refused_before_running(faulty, tmp
     (line,) = errors(result)
     assert line.startswith(f"error: {faulty('badquat')} declares object_quat[3], but "
                            "object_quat is a reserved name of size 4")
+
+
+def test_a_fault_in_a_collect_worker_process(faulty, tmp_path):
+    out = tmp_path / "col"
+    result = run("collect", "--sim", "raising", "--transitions", "200", "--num-envs", "2",
+                 "--workers", "2", "--run-dir", str(out), "--device", "cpu")
+    assert result.exit_code == 1, result.output
+    (line,) = errors(result)
+    assert line.startswith("error: collect: worker ") and \
+        f"{faulty('raising')} raised in step(): RuntimeError: actuator 3 exploded" in line
+    assert manifest(out)["status"] == "failed"
+    # the worker's own traceback is chained into the log
+    log = (out / "error.log").read_text()
+    assert "RemoteTraceback" in log and "in step" in log and "actuator 3 exploded" in log
