@@ -27,7 +27,7 @@ import abc
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -94,7 +94,7 @@ class PlannerController(Controller):
 
 
 @dataclass
-class EpisodeStats:
+class EpisodeResult:
     """One finished episode.
 
     Attributes:
@@ -124,6 +124,13 @@ class EpisodeStats:
     def to_dict(self) -> dict[str, Any]:
         return {**asdict(self), "average_reward": self.average_reward}
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> EpisodeResult:
+        """The episode :meth:`to_dict` wrote (derived keys such as ``average_reward``
+        are left out)."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in names})
+
 
 def _tensor(x: np.ndarray, device: torch.device) -> torch.Tensor:
     return torch.as_tensor(np.asarray(x, dtype=np.float32), device=device)
@@ -140,8 +147,8 @@ def evaluate(
     episodes: int,
     seed: int,
     device: torch.device,
-    on_episode: Callable[[EpisodeStats], None] | None = None,
-) -> list[EpisodeStats]:
+    on_episode: Callable[[EpisodeResult], None] | None = None,
+) -> list[EpisodeResult]:
     """Play ``episodes`` episodes of ``controller`` on ``env``, in waves (see the module).
 
     Args:
@@ -163,7 +170,7 @@ def evaluate(
         raise UserError(f"episodes must be at least 1, got {episodes}")
     n, action_size = env.num_envs, env.task.action_size
     limit = 2 * int(env.max_episode_steps) + 10
-    out: list[EpisodeStats] = []
+    out: list[EpisodeResult] = []
     for wave in range(math.ceil(episodes / n)):
         wseed = wave_seed(seed, wave, n)
         count = min(n, episodes - wave * n)
@@ -187,7 +194,7 @@ def evaluate(
                 successes[rows] += np.asarray(res.info["success"], dtype=bool)[rows]
             done = (np.asarray(res.terminated) | np.asarray(res.truncated)) & active
             for i in np.flatnonzero(done):
-                stats = EpisodeStats(wave * n + int(i), wseed, int(i), float(total[i]),
+                stats = EpisodeResult(wave * n + int(i), wseed, int(i), float(total[i]),
                                      int(length[i]), int(successes[i]),
                                      bool(res.terminated[i]))
                 out.append(stats)
@@ -289,7 +296,7 @@ def side_by_side(left: Sequence[np.ndarray], right: Sequence[np.ndarray]) -> lis
 
 
 def summarize(
-    stats: Sequence[EpisodeStats],
+    stats: Sequence[EpisodeResult],
     *,
     method: str,
     max_episode_steps: int,
@@ -337,7 +344,7 @@ def summarize(
 
 
 def paired_gain(
-    base: Sequence[EpisodeStats], other: Sequence[EpisodeStats]
+    base: Sequence[EpisodeResult], other: Sequence[EpisodeResult]
 ) -> dict[str, Any]:
     """How much ``other`` beats ``base`` in average reward, episode by episode.
 
@@ -361,7 +368,7 @@ def paired_gain(
     }
 
 
-def episodes_csv(results: dict[str, Sequence[EpisodeStats]]) -> str:
+def episodes_csv(results: dict[str, Sequence[EpisodeResult]]) -> str:
     """Every episode of every method as CSV text (``method`` first)."""
     import csv
     import io

@@ -37,7 +37,7 @@ UNITS: dict[str, str] = {
     "object_angvel": "rad/s",
 }
 
-#: Horizons of the open-loop errors (the issue's 1, 2, 5 and 20 steps).
+#: Horizons of the open-loop errors (steps): 1, 2, 5 and 20.
 OPEN_LOOP_STEPS = (1, 2, 5, 20)
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .evaluation import UNITS
+from .model_errors import UNITS
 
 #: Paper rows: (actuation, object) -> RMSE train, RMSE test, MAE joint pos (rad),
 #: joint vel (rad/s), object pos (m), orientation (unit not given), object vel (m/s).

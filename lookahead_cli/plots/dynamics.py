@@ -21,7 +21,7 @@ def plot_trajectory(traj: dict[str, np.ndarray], layout: StateLayout, path: Path
 
     Args:
         traj: ``true``, ``one_step``, ``open_loop`` arrays ``[T, S]`` from
-            :func:`lookahead_cli.data.evaluation.trajectory`.
+            :func:`lookahead_cli.data.model_errors.trajectory`.
         layout: the state layout.
         path: the PNG to write (atomically).
         dt: seconds per step for the x axis (steps when ``None``).

@@ -24,7 +24,7 @@ from .. import registry, runs
 from ..artifacts import shipped
 from ..config import PlannerChoice, Resolved, SimOverride, load_choice
 from ..console import err_console
-from ..evaluation import EpisodeStats, episodes_csv
+from ..evaluation import EpisodeResult, episodes_csv
 from ..metrics import rows_csv, rows_markdown
 from ..sweeps.evaluate import evaluate_methods
 from ..sweeps.sources import EvaluationConfig, Sources
@@ -135,8 +135,8 @@ def _report(cfg: PlanEvalConfig, resolved: Resolved, result: dict[str, Any],
     from ..plots.evaluation import plot_evaluation
 
     rows, gain, max_steps = result["rows"], result["gain"], result["max_episode_steps"]
-    episodes = {name: [EpisodeStats(**{k: v for k, v in e.items() if k != "average_reward"})
-                       for e in stats] for name, stats in result["episodes"].items()}
+    episodes = {name: [EpisodeResult.from_dict(e) for e in stats]
+                for name, stats in result["episodes"].items()}
     runs.atomic_write_text(run.file("episodes.csv"), episodes_csv(episodes))
     runs.atomic_write_text(run.file("results.csv"), rows_csv(rows))
     what = (f"{described.get('object')} ({described.get('actuation')})"

@@ -22,7 +22,7 @@ from .. import layouts, registry, runs
 from ..config import CommandConfig, DynamicsChoice, Options, Resolved
 from ..console import err_console
 from ..contracts import EpochBudget, TrainContext
-from ..data import evaluation, report
+from ..data import model_errors, report
 from ..data.reader import TransitionDataset, open_dataset
 from ..errors import UserError
 from ..plots.dynamics import plot_trajectory
@@ -52,7 +52,7 @@ class FitDynamicsConfig(CommandConfig):
     max_memory_gb: float = Field(2.0, gt=0.0, description="Splits up to this size are held "
                                  "in memory; larger ones are streamed from disk.")
     open_loop_steps: list[int] = Field([1, 2, 5, 20], description="Horizons of the open-loop "
-                                       "errors (issue: 1, 2, 5, 20).")
+                                       "errors after k steps.")
     open_loop_windows: int = Field(4096, gt=0, description="Start points per horizon.")
     eval_max_transitions: int = Field(1_000_000, gt=0, description="Transitions of each "
                                       "split the one-step errors are computed on (at most).")
@@ -189,20 +189,19 @@ def _run(resolved: Resolved, cfg: FitDynamicsConfig, ds: TransitionDataset,
     model.save(run.file("model"))
     err_console.print("evaluating ...", highlight=False)
     started = time.perf_counter()
-    train = evaluation.one_step_errors(model, splits.train,
-                                       max_transitions=cfg.eval_max_transitions)
-    test = evaluation.one_step_errors(model, splits.test,
-                                      max_transitions=cfg.eval_max_transitions)
-    open_loop = evaluation.open_loop_errors(model, splits.test, tuple(cfg.open_loop_steps),
-                                            max_windows=cfg.open_loop_windows, seed=cfg.seed)
-    no_change = evaluation.NoChange(ds.layout, ds.action_size)
-    baseline = {"train": evaluation.one_step_errors(no_change, splits.train,
-                                                    max_transitions=cfg.eval_max_transitions),
-                "test": evaluation.one_step_errors(no_change, splits.test,
-                                                   max_transitions=cfg.eval_max_transitions)}
+    limit = cfg.eval_max_transitions
+    train = model_errors.one_step_errors(model, splits.train, max_transitions=limit)
+    test = model_errors.one_step_errors(model, splits.test, max_transitions=limit)
+    open_loop = model_errors.open_loop_errors(model, splits.test, tuple(cfg.open_loop_steps),
+                                              max_windows=cfg.open_loop_windows, seed=cfg.seed)
+    no_change = model_errors.NoChange(ds.layout, ds.action_size)
+    baseline = {"train": model_errors.one_step_errors(no_change, splits.train,
+                                                      max_transitions=limit),
+                "test": model_errors.one_step_errors(no_change, splits.test,
+                                                     max_transitions=limit)}
     episode = int(splits.test.episodes[int(torch.argmax(torch.as_tensor(
         ds.lengths[splits.test.episodes])))])
-    traj = evaluation.trajectory(model, ds, episode, cfg.plot_steps, cfg.plot_restart_every)
+    traj = model_errors.trajectory(model, ds, episode, cfg.plot_steps, cfg.plot_restart_every)
     dt = ds.attrs.get("control_dt")
     plot_trajectory(traj, ds.layout, run.file("trajectory.png"),
                     dt=float(dt) if isinstance(dt, (int, float)) else None,

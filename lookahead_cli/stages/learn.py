@@ -37,7 +37,7 @@ from ..config import (
 from ..console import err_console
 from ..contracts import CurriculumEnv
 from ..errors import UserError
-from ..evaluation import EpisodeStats, PolicyController, evaluate, summarize
+from ..evaluation import EpisodeResult, PolicyController, evaluate, summarize
 from ..task.curriculum import GoalCurriculumOptions
 from .base import Layers, StageReport, finish_run, open_run
 
@@ -89,7 +89,7 @@ def _frozen(curriculum: dict[str, Any]) -> GoalCurriculumOptions:
     return GoalCurriculumOptions.model_validate({**curriculum, "window": _FROZEN_WINDOW})
 
 
-def _summary(stats: list[EpisodeStats], max_steps: int) -> dict[str, Any]:
+def _summary(stats: list[EpisodeResult], max_steps: int) -> dict[str, Any]:
     row = summarize(stats, method="ppo", max_episode_steps=max_steps)
     return {"goals_per_episode": row["consecutive_successes"],
             "goals_ci95": row["consecutive_successes_ci95"],

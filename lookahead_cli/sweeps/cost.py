@@ -18,7 +18,7 @@ from typing import Any
 from pydantic import Field, field_validator
 
 from ..errors import UserError
-from ..evaluation import EpisodeStats, paired_gain
+from ..evaluation import EpisodeResult, paired_gain
 from ..metrics import format_mean_ci
 from ..runs import RunDir, atomic_write_text
 from .cells import Cell
@@ -98,10 +98,8 @@ def plan(cfg: CostConfig, sources: Sources) -> CostPlan:
     return CostPlan(cells, settings, left_out)
 
 
-def _stats(record: dict[str, Any], method: str) -> list[EpisodeStats]:
-    fields = EpisodeStats.__dataclass_fields__
-    return [EpisodeStats(**{k: v for k, v in e.items() if k in fields})
-            for e in record["result"]["episodes"][method]]
+def _stats(record: dict[str, Any], method: str) -> list[EpisodeResult]:
+    return [EpisodeResult.from_dict(e) for e in record["result"]["episodes"][method]]
 
 
 def cost_rows(cplan: CostPlan, outcome: SweepOutcome) -> list[dict[str, Any]]:
@@ -109,7 +107,7 @@ def cost_rows(cplan: CostPlan, outcome: SweepOutcome) -> list[dict[str, Any]]:
     second, cost relative to PPO, the paired reward gain over PPO and the Pareto flag."""
     rows: list[dict[str, Any]] = []
     by_object: dict[Any, list[dict[str, Any]]] = {}
-    ppo_stats: dict[Any, list[EpisodeStats]] = {}
+    ppo_stats: dict[Any, list[EpisodeResult]] = {}
     ppo_sps: dict[Any, float | None] = {}
     for cell in cplan.cells:
         record = outcome.records.get(cell.id)

@@ -10,7 +10,7 @@ import torch
 
 from lookahead_cli.contracts import DynamicsModel
 from lookahead_cli.data import TransitionDataset
-from lookahead_cli.data.evaluation import (
+from lookahead_cli.data.model_errors import (
     one_step_errors,
     open_loop_errors,
     rotation_angle,
@@ -96,7 +96,7 @@ def test_trajectory_restarts_open_loop_from_the_truth(data):
 
 
 def test_no_change_baseline_errors_are_the_deltas(data):
-    from lookahead_cli.data.evaluation import NoChange
+    from lookahead_cli.data.model_errors import NoChange
 
     system, ds = data
     split = ds.split(0.1, 0.2, seed=0).test

@@ -8,7 +8,7 @@ from lookahead_mlp.plugin import MLPDynamics, ModularDynamics
 
 from lookahead_cli.contracts import TrainContext
 from lookahead_cli.data import TransitionDataset
-from lookahead_cli.data.evaluation import one_step_errors
+from lookahead_cli.data.model_errors import one_step_errors
 from lookahead_cli.data.synthetic import TINY_LINEAR_LAYOUT, LinearSystem, write_linear_dataset
 
 CPU = torch.device("cpu")

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from lookahead_cli.evaluation import (
-    EpisodeStats,
+    EpisodeResult,
     PlannerController,
     PolicyController,
     evaluate,
@@ -106,7 +106,7 @@ def test_planner_beats_a_poor_policy_on_the_same_starts():
 
 
 def test_summary_row_and_timesteps_per_success():
-    stats = [EpisodeStats(i, 0, i, total_reward=float(10 * (i + 1)), length=10,
+    stats = [EpisodeResult(i, 0, i, total_reward=float(10 * (i + 1)), length=10,
                           successes=s, fell=(i == 0)) for i, s in enumerate([2, 3, 4, 3])]
     row = summarize(stats, method="ppo-mpc", max_episode_steps=600, seconds_per_step=0.01,
                     object="cube", actuation="full")
@@ -119,7 +119,7 @@ def test_summary_row_and_timesteps_per_success():
     assert row["timesteps_per_success"] == pytest.approx(200.0)
     assert row["runtime_per_success_s"] == pytest.approx(2.0)
     assert row["fall_rate"] == pytest.approx(0.25)
-    none = summarize([EpisodeStats(0, 0, 0, -5.0, 600, 0, False)], method="ppo",
+    none = summarize([EpisodeResult(0, 0, 0, -5.0, 600, 0, False)], method="ppo",
                      max_episode_steps=600, seconds_per_step=0.01)
     assert none["timesteps_per_success"] is None and none["runtime_per_success_s"] is None
     assert none["average_reward"]["ci95"] == [None, None]
@@ -132,7 +132,7 @@ def test_summary_row_and_timesteps_per_success():
 
 def test_summary_median_is_not_moved_by_one_outlier():
     rewards = [0.2, 0.3, 0.25, 0.22, 9.66 * 10]  # one early success: a huge average
-    stats = [EpisodeStats(i, 0, i, total_reward=r * 10, length=10, successes=0, fell=False)
+    stats = [EpisodeResult(i, 0, i, total_reward=r * 10, length=10, successes=0, fell=False)
              for i, r in enumerate(rewards)]
     cell = summarize(stats, method="ppo-mpc", max_episode_steps=600)["average_reward"]
     assert cell["median"] == pytest.approx(0.25)
