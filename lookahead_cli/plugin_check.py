@@ -14,8 +14,8 @@ successes, terminations and time-outs, that:
   statistics add up;
 * the same seed gives the same trajectories, in two environments and after a reset.
 
-:func:`check_dynamics` checks a dynamics plugin on a simulator's layout: shapes,
-determinism, batch independence and a save/load round trip.
+:mod:`lookahead_cli.plugin_check_models` checks dynamics models, policies and planners
+with the same report.
 
 Each check gives a :class:`CheckResult`; an exception raised by the plugin fails the
 check that called it (with the exception kept for ``--debug``) and skips the checks that
@@ -24,9 +24,7 @@ needed its result.
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -34,7 +32,7 @@ import torch
 from pydantic import BaseModel, Field
 
 from .checks import label_of
-from .config import CommandConfig, DynamicsChoice, Options, SimulatorChoice
+from .config import CommandConfig, Options, SimulatorChoice
 from .contracts import StateLayout, StepResult, Task, VectorEnv
 from .errors import UserError
 from .layouts import RESERVED, FullLayout, check_reserved, differences
@@ -117,17 +115,20 @@ class CheckReport:
         return [f"check {r.name} failed for {self.plugin}: {r.detail}" for r in self.failures]
 
 
-class _Raised(Exception):
-    """A plugin call raised; the check is already recorded as failed."""
+class Raised(Exception):
+    """A plugin call raised; the check is already recorded as failed (by
+    :func:`call_plugin`)."""
 
 
-def _call(report: CheckReport, check: str, what: str, fn: Any, *args: Any,
-          **kwargs: Any) -> Any:
+def call_plugin(report: CheckReport, check: str, what: str, fn: Any, *args: Any,
+                **kwargs: Any) -> Any:
+    """``fn(*args, **kwargs)``; an exception fails ``check`` (``what`` raised ...) and
+    becomes :class:`Raised`."""
     try:
         return fn(*args, **kwargs)
     except Exception as exc:  # noqa: BLE001 - a plugin fault is a failed check
         report.add(check, "fail", f"{what} raised {type(exc).__name__}: {exc}", exc)
-        raise _Raised from exc
+        raise Raised from exc
 
 
 def _t(x: np.ndarray) -> torch.Tensor:
@@ -154,9 +155,9 @@ def check_simulator(factory: Any, options: BaseModel, settings: SimCheckOptions 
     report = CheckReport(label or label_of(factory), "simulator")
     try:
         task = _check_task(report, factory, options)
-        env = _call(report, "make_env", "make_env()", factory.make_env, options,
+        env = call_plugin(report, "make_env", "make_env()", factory.make_env, options,
                     s.num_envs, s.seed)
-    except _Raised:
+    except Raised:
         _skip_rest(report, "the simulator could not be built")
         return report
     try:
@@ -186,10 +187,10 @@ def _skip_rest(report: CheckReport, why: str) -> None:
 
 
 def _check_task(report: CheckReport, factory: Any, options: BaseModel) -> Task:
-    task = _call(report, "task", "make_task()", factory.make_task, options)
+    task = call_plugin(report, "task", "make_task()", factory.make_task, options)
     if not isinstance(task, Task):
         report.add("task", "fail", f"make_task() returned {type(task).__name__}, not a Task")
-        raise _Raised
+        raise Raised
     problems = []
     if not isinstance(task.layout, StateLayout):
         problems.append(f"layout is {type(task.layout).__name__}, not a StateLayout")
@@ -204,13 +205,13 @@ def _check_task(report: CheckReport, factory: Any, options: BaseModel) -> Task:
             problems.append(f"{name} is {value!r}, not an int >= 0")
     if problems:
         report.add("task", "fail", "; ".join(problems))
-        raise _Raised
+        raise Raised
     report.add("task", "pass", f"{FullLayout.of_task(task).describe()}; obs {task.obs_size}")
     try:
         check_reserved(task.layout, task.action_size, "its task")
     except UserError as exc:
         report.add("reserved_names", "fail", str(exc))
-        raise _Raised from exc
+        raise Raised from exc
     used = [n for n in task.layout.names if n in RESERVED]
     report.add("reserved_names", "pass",
                f"reserved: {', '.join(used)}" if used else "no reserved names used")
@@ -299,8 +300,8 @@ class _Rollout:
         report, env, task, n, s = self.report, self.env, self.task, self.n, self.s
         state_size, goal_size = task.layout.size, task.goal_size
         try:
-            state, goal = _call(report, "reset", "reset()", env.reset, seed=s.seed)
-        except _Raised:
+            state, goal = call_plugin(report, "reset", "reset()", env.reset, seed=s.seed)
+        except Raised:
             _skip_rest(report, "reset() failed")
             return
         problems = (_shape_problems("reset() state", state, (n, state_size), np.float32)
@@ -313,14 +314,15 @@ class _Rollout:
             return
         report.add("reset", "pass", f"state [{n}, {state_size}], goal [{n}, {goal_size}]")
         try:
-            obs = _call(report, "observe", "task.observe()", task.observe, _t(state), _t(goal))
-            shape = tuple(getattr(obs, "shape", ()))
+            obs = call_plugin(report, "observe", "task.observe()", task.observe, _t(state),
+                              _t(goal))
+            shape = tuple(obs.shape) if isinstance(obs, torch.Tensor) else ()
             if shape != (n, task.obs_size) or not torch.isfinite(obs).all():
                 report.add("observe", "fail", f"task.observe() gave shape {list(shape)} "
                            f"(expected {[n, task.obs_size]}) or non-finite values")
             else:
                 report.add("observe", "pass", f"obs [{n}, {task.obs_size}]")
-        except _Raised:
+        except Raised:
             pass
         rng = np.random.default_rng(s.seed)
         steps = s.steps or min(env.max_episode_steps + 2, s.max_steps)
@@ -332,8 +334,8 @@ class _Rollout:
             action = rng.uniform(-1.0, 1.0, (n, task.action_size)).astype(np.float32)
             action[steady] = held[steady]
             try:
-                res = _call(report, "step", f"step() at step {t}", env.step, action)
-            except _Raised:
+                res = call_plugin(report, "step", f"step() at step {t}", env.step, action)
+            except Raised:
                 break
             if not self._step(t, state, goal, action, res):
                 break
@@ -380,7 +382,7 @@ class _Rollout:
                                      _t(goal)).numpy().astype(bool)
                 fallen = self._task("terminated", "task.fallen()", task.fallen,
                                     _t(nxt)).numpy().astype(bool)
-        except _Raised:
+        except Raised:
             return False
         got = res.reward.astype(np.float64)
         bad = ~np.isclose(got, want, atol=self.s.atol, rtol=self.s.rtol)
@@ -429,7 +431,7 @@ class _Rollout:
             return fn(*args)
         except Exception as exc:  # noqa: BLE001 - a plugin fault is a failed check
             self.first[check].fail(f"{what} raised {type(exc).__name__}: {exc}", exc)
-            raise _Raised from exc
+            raise Raised from exc
 
     def _episode_stats(self, t: int, res: StepResult, done: np.ndarray) -> None:
         info, f = res.info, self.first["episode_stats"]
@@ -515,11 +517,11 @@ def _check_determinism(report: CheckReport, factory: Any, options: BaseModel,
         report.add("determinism", "skip", "reset or step failed")
         return
     try:
-        a = _call(report, "determinism", "a same-seed rollout", _rollout_arrays, factory,
+        a = call_plugin(report, "determinism", "a same-seed rollout", _rollout_arrays, factory,
                   options, s, False)
-        b = _call(report, "determinism", "a same-seed rollout", _rollout_arrays, factory,
+        b = call_plugin(report, "determinism", "a same-seed rollout", _rollout_arrays, factory,
                   options, s, True)
-    except _Raised:
+    except Raised:
         return
     what = ("state", "goal", "reward", "terminated", "truncated")
     # the second environment reset with the seed, stepped, then reset with it again
@@ -540,86 +542,6 @@ def _check_determinism(report: CheckReport, factory: Any, options: BaseModel,
                f"resets and {s.determinism_steps} steps; a second reset(seed) repeats the first")
 
 
-# --------------------------------------------------------------------------- dynamics
-
-
-class DynamicsCheckOptions(Options):
-    """Settings of :func:`check_dynamics`."""
-
-    batch: int = Field(16, ge=2, le=4096, description="States predicted at once.")
-    seed: int = Field(0, description="Seed of the states and actions.")
-    atol: float = Field(1e-5, gt=0, description="Tolerance of batch-independence and "
-                        "round-trip comparisons.")
-
-
-def check_dynamics(factory: Any, options: BaseModel, layout: FullLayout,
-                   settings: DynamicsCheckOptions | None = None,
-                   label: str | None = None) -> CheckReport:
-    """Check a dynamics plugin on ``layout`` (an untrained model: the contract, not the
-    fit): ``create`` keeps the layout, ``predict`` gives finite ``[B, S]`` next states,
-    deterministically, row by row as in a batch, and ``save``/``load`` keeps them.
-
-    Args:
-        factory: a :class:`~lookahead_cli.contracts.DynamicsPlugin` instance.
-        options: its validated options.
-        layout: the state layout and action size to build the model for.
-        settings: batch and seed (default :class:`DynamicsCheckOptions`).
-        label: how failures name the plugin.
-    """
-    s = settings or DynamicsCheckOptions()
-    report = CheckReport(label or label_of(factory), "dynamics")
-    action_size = int(layout.action_size or 0)
-    device = torch.device("cpu")
-    try:
-        model = _call(report, "create", "create()", factory.create, layout.state, action_size,
-                      options, device)
-    except _Raised:
-        return report
-    got = FullLayout(model.layout, int(model.action_size))
-    diff = differences(FullLayout(layout.state, action_size), got)
-    if diff:
-        report.add("create", "fail", f"the model's layout differs from the one it was "
-                   f"created for ({' and '.join(diff)}): {got.describe()}")
-        return report
-    report.add("create", "pass", got.describe())
-    gen = torch.Generator().manual_seed(s.seed)
-    state = torch.randn(s.batch, layout.state.size, generator=gen)
-    action = torch.rand(s.batch, action_size, generator=gen) * 2 - 1
-    try:
-        out = _call(report, "predict", "predict()", model.predict, state, action)
-        if tuple(getattr(out, "shape", ())) != tuple(state.shape) or \
-                not torch.isfinite(out).all():
-            report.add("predict", "fail", f"predict() gave shape "
-                       f"{list(getattr(out, 'shape', ()))} (expected {list(state.shape)}) "
-                       "or non-finite values")
-            return report
-        report.add("predict", "pass", f"[{s.batch}, {layout.state.size}], finite")
-        again = _call(report, "deterministic", "predict()", model.predict, state, action)
-        report.add("deterministic", "pass" if torch.equal(out, again) else "fail",
-                   "the same input predicts the same output" if torch.equal(out, again)
-                   else "predict() gave two different outputs for one input (eval mode?)")
-        rows = torch.cat([_call(report, "batch_independent", "predict()", model.predict,
-                                state[i:i + 1], action[i:i + 1]) for i in range(s.batch)])
-        ok = torch.allclose(rows, out, atol=s.atol, rtol=1e-4)
-        report.add("batch_independent", "pass" if ok else "fail",
-                   "row by row equals the batch" if ok else
-                   f"one row at a time differs from the batch by "
-                   f"{(rows - out).abs().max().item():.3g}")
-        with tempfile.TemporaryDirectory(prefix="lookahead-check-") as tmp:
-            _call(report, "save_load", "save()", model.save, Path(tmp) / "model")
-            loaded = _call(report, "save_load", "load()", factory.load, Path(tmp) / "model",
-                           device)
-            back = _call(report, "save_load", "the loaded model's predict()", loaded.predict,
-                         state, action)
-        ok = torch.allclose(back, out, atol=s.atol, rtol=1e-4)
-        report.add("save_load", "pass" if ok else "fail",
-                   "the loaded model predicts the same" if ok else
-                   f"the loaded model's predictions differ by {(back - out).abs().max():.3g}")
-    except _Raised:
-        pass
-    return report
-
-
 # --------------------------------------------------------------------------- from layers
 
 
@@ -628,18 +550,6 @@ class CheckSimConfig(CommandConfig, SimCheckOptions):
 
     sim: SimulatorChoice = Field(default_factory=SimulatorChoice,
                                  description="The simulator plugin to check, with its options.")
-
-
-class CheckDynamicsConfig(CommandConfig, DynamicsCheckOptions):
-    """Config of ``check dynamics``: the model, and the simulator whose layout it is
-    built for."""
-
-    dynamics: DynamicsChoice = Field(default_factory=DynamicsChoice,
-                                     description="The dynamics plugin to check, with its "
-                                     "options.")
-    sim: SimulatorChoice = Field(default_factory=SimulatorChoice,
-                                 description="The simulator whose task layout the model is "
-                                 "built for.")
 
 
 def check_sim_layers(layers: Layers) -> CheckReport:
@@ -651,25 +561,3 @@ def check_sim_layers(layers: Layers) -> CheckReport:
     resolved = layers.resolve(CheckSimConfig)
     entry, factory, options = resolved.plugins["sim"]
     return check_simulator(factory, options, resolved.config, entry.label)
-
-
-def check_dynamics_layers(layers: Layers) -> CheckReport:
-    """Resolve :class:`CheckDynamicsConfig` and check its dynamics plugin on the
-    simulator's task layout.
-
-    Raises:
-        UserError: a config, plugin name or option that fails, or a simulator whose task
-            cannot be built.
-    """
-    resolved = layers.resolve(CheckDynamicsConfig)
-    sim_entry, sim_factory, sim_options = resolved.plugins["sim"]
-    try:
-        task = sim_factory.make_task(sim_options)
-    except UserError:
-        raise
-    except Exception as exc:  # noqa: BLE001
-        raise UserError(f"{sim_entry.label} raised in make_task(): "
-                        f"{type(exc).__name__}: {exc}") from exc
-    entry, factory, options = resolved.plugins["dynamics"]
-    return check_dynamics(factory, options, FullLayout.of_task(task, sim_entry.name),
-                          resolved.config, entry.label)

@@ -1,4 +1,6 @@
-"""``lookahead check``: the flags of :mod:`lookahead_cli.plugin_check` and its report.
+"""``lookahead check``: the flags of :mod:`lookahead_cli.plugin_check` (simulators) and
+:mod:`lookahead_cli.plugin_check_models` (dynamics models, policies, planners), and
+their report.
 
 One line on stderr per failed check (naming the check and the plugin with its
 distribution) and exit code 2; a table when every check passes (or is skipped, with the
@@ -18,12 +20,14 @@ from rich.markup import escape
 from rich.table import Table
 
 from ..console import err_console, out_console
-from ..plugin_check import (
+from ..plugin_check import CheckReport, CheckSimConfig, check_sim_layers
+from ..plugin_check_models import (
     CheckDynamicsConfig,
-    CheckReport,
-    CheckSimConfig,
+    CheckPlannerConfig,
+    CheckPolicyConfig,
     check_dynamics_layers,
-    check_sim_layers,
+    check_planner_layers,
+    check_policy_layers,
 )
 from .common import ConfigOpt, DebugOpt, JsonOpt, SetOpt, session_from
 from .options import field_option
@@ -39,6 +43,11 @@ StepsOpt = field_option(CheckSimConfig, "steps", "--steps")
 SimSeedOpt = field_option(CheckSimConfig, "seed", "--seed")
 LayoutSimOpt = field_option(CheckDynamicsConfig, "sim.name", "--sim")
 DynSeedOpt = field_option(CheckDynamicsConfig, "seed", "--seed")
+PolicySimOpt = field_option(CheckPolicyConfig, "sim.name", "--sim")
+PolicyStepsOpt = field_option(CheckPolicyConfig, "steps", "--steps")
+PolicySeedOpt = field_option(CheckPolicyConfig, "seed", "--seed")
+PlannerSimOpt = field_option(CheckPlannerConfig, "sim.name", "--sim")
+PlannerSeedOpt = field_option(CheckPlannerConfig, "seed", "--seed")
 
 
 def check_sim(
@@ -73,8 +82,43 @@ def check_dynamics(
         _show(check_dynamics_layers(layers), json_out, debug)
 
 
+def check_policy(
+    name: NameArg,
+    sim: PolicySimOpt = None, steps: PolicyStepsOpt = None, seed: PolicySeedOpt = None,
+    config: ConfigOpt = None, set_: SetOpt = None,
+    json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Check a policy plugin on a simulator: train a few steps; act gives finite
+    actions in [-1, 1] (repeatable when deterministic); distribution_and_value gives
+    values and samples of the right shapes; save then load acts the same. Options:
+    --set policy.options.FIELD=VALUE."""
+    session = session_from("check", config=config, set_=set_, json_out=json_out,
+                           debug=debug, seed=seed)
+    with session.guard():
+        layers = session.layers({"policy.name": name, "sim.name": sim, "steps": steps})
+        _show(check_policy_layers(layers), json_out, debug)
+
+
+def check_planner(
+    name: NameArg,
+    sim: PlannerSimOpt = None, seed: PlannerSeedOpt = None,
+    config: ConfigOpt = None, set_: SetOpt = None,
+    json_out: JsonOpt = False, debug: DebugOpt = False,
+) -> None:
+    """Check a planner plugin on a simulator's task and states, with a stand-in policy
+    and the no-change model: plan gives finite actions in [-1, 1]; one seed plans alike;
+    reset works. Options: --set planner.options.FIELD=VALUE."""
+    session = session_from("check", config=config, set_=set_, json_out=json_out,
+                           debug=debug, seed=seed)
+    with session.guard():
+        layers = session.layers({"planner.name": name, "sim.name": sim})
+        _show(check_planner_layers(layers), json_out, debug)
+
+
 app.command("sim")(check_sim)
 app.command("dynamics")(check_dynamics)
+app.command("policy")(check_policy)
+app.command("planner")(check_planner)
 
 
 def _show(report: CheckReport, json_out: bool, debug: bool) -> None:

@@ -27,7 +27,8 @@ def faulty(install_dist):
     """Install ``lookahead-faulty 0.3``; returns its label for simulator ``name``."""
     install_dist(DIST, VERSION, {
         "lookahead.simulators": {n: f"{MODULE}:{c}" for n, c in SIMULATORS.items()},
-        "lookahead.policies": {"steady": f"{MODULE}:SteadyPolicyPlugin"},
+        "lookahead.policies": {"steady": f"{MODULE}:SteadyPolicyPlugin",
+                               "wild": f"{MODULE}:WildPolicyPlugin"},
         "lookahead.dynamics": {"exact": f"{MODULE}:ExactPlugin"},
     }, {MODULE: SOURCE})
 

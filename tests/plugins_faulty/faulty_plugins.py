@@ -14,7 +14,8 @@ one fault a new plugin author could make:
 
 ``steady`` is a policy (no training: a proportional controller towards the goal) and
 ``exact`` a dynamics model (the honest system's own equations), so that the whole
-pipeline runs in seconds.
+pipeline runs in seconds; ``wild`` is a policy whose actions leave ``[-1, 1]`` and whose
+deterministic action is not repeatable.
 """
 
 from __future__ import annotations
@@ -298,3 +299,19 @@ class ExactPlugin(DynamicsPlugin):
     def load(self, directory, device):
         meta = json.loads((Path(directory) / "meta.json").read_text())
         return ExactModel(StateLayout.from_dict(meta["layout"]), meta["action_size"])
+
+
+class WildPolicy(SteadyPolicy):
+    """Acts outside [-1, 1], and its deterministic action is not repeatable."""
+
+    def act(self, obs, deterministic=False):
+        return 3.0 * torch.randn(obs.shape[0], self.action_size)
+
+
+class WildPolicyPlugin(SteadyPolicyPlugin):
+    def train(self, env, options, ctx):
+        return WildPolicy(env.task.obs_size, env.task.action_size)
+
+    def load(self, directory, device):
+        meta = json.loads((Path(directory) / "meta.json").read_text())
+        return WildPolicy(meta["obs_size"], meta["action_size"])

@@ -91,3 +91,20 @@ def test_check_dynamics_on_a_simulator_layout(faulty):
     mlp = check("dynamics", "mlp", "--sim", "honest", "--json")
     assert mlp.exit_code == 0, mlp.output
     assert json.loads(mlp.stdout)["ok"]
+
+
+def test_check_policy_and_planner(faulty):
+    result = check("policy", "steady", "--sim", "honest", "--steps", "8")
+    assert result.exit_code == 0, result.output
+    assert f"{faulty('steady', 'policy')}: every check passed" in result.stdout
+    result = check("planner", "lookahead", "--sim", "honest", "--set",
+                   "planner.options.trajectories=16")
+    assert result.exit_code == 0, result.output
+    wild = check("policy", "wild", "--sim", "honest", "--steps", "8")
+    assert wild.exit_code == 2
+    lines = error_lines(wild)
+    label = faulty("wild", "policy")
+    assert any(line.startswith(f"error: check act failed for {label}: act() returned "
+                               "actions outside [-1, 1]") for line in lines), lines
+    assert any(line.startswith(f"error: check deterministic failed for {label}")
+               for line in lines), lines
