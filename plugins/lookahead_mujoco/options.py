@@ -33,7 +33,9 @@ class MuJoCoOptions(HandOptions):
         "converges in a few; this is a cap).",
     )
     cone: Literal["pyramidal", "elliptic"] = Field(
-        "pyramidal", description="Friction cone model (elliptic is closer to Coulomb, slower).",
+        "elliptic", description="Friction cone model. Elliptic (Coulomb's cone) holds the "
+        "object better: under random actions the cube falls about half as often as with "
+        "the pyramidal cone, at no measured cost in speed (docs/simulator.md).",
     )
     impratio: float = Field(
         1.0, gt=0, description="Ratio of frictional to normal constraint impedance (>1 "
@@ -59,9 +61,9 @@ class MuJoCoOptions(HandOptions):
         "PyBullet's defaults, no spinning or rolling friction), 4 adds torsional, 6 rolling.",
     )
     contact_timeconst: float = Field(
-        0.01, gt=0, description="Time constant (s) of the object's contacts (MuJoCo's solref; "
-        "at least twice the timestep). MuJoCo's default 0.02 lets the cube sink ~0.5 mm "
-        "into the palm; 0.01 about a quarter of that.",
+        0.0084, gt=0, description="Time constant (s) of the object's contacts (MuJoCo's "
+        "solref; raised to twice the timestep when smaller). MuJoCo's default 0.02 lets the "
+        "cube sink ~0.5 mm into the palm and slip more; stiffer contacts drop it less often.",
     )
     limit_timeconst: float = Field(
         0.0084, gt=0, description="Time constant (s) of the joint limits (solref; at least "

@@ -6,8 +6,6 @@ import os
 
 import pytest
 
-pytest.importorskip("mujoco")
-
 
 @pytest.fixture(scope="session", autouse=True)
 def asset_cache(tmp_path_factory):
