@@ -12,7 +12,7 @@ the wrapper from its base class and one forwarding mixin per capability found (w
 object would and an undeclared attribute is an ``AttributeError``.
 
 An exception raised inside the wrapped plugin's ``reset``, ``step``, ``act``,
-``distribution_and_value`` or ``predict`` becomes a :class:`~.errors.PluginError`: one
+``distribution_and_value``, ``predict`` or ``plan`` becomes a :class:`~.errors.PluginError`: one
 line naming the plugin (entry point and distribution) and the exception, chained to it.
 A :class:`CheckedEnv` also refuses a task whose layout breaks a reserved name's size
 (:func:`lookahead_cli.layouts.check_reserved`).
@@ -35,6 +35,7 @@ from .contracts import (
     DynamicsModel,
     OnDevice,
     ParameterCount,
+    Planner,
     PluginFactory,
     Policy,
     SimulatorPlugin,
@@ -225,6 +226,7 @@ _FORWARDS: dict[str, tuple[tuple[type, type], ...]] = {
     "CheckedPolicy": ((TrainingOutcome, _ForwardOutcome), (Discounted, _ForwardGamma),
                       (OnDevice, _ForwardDevice), (ParameterCount, _ForwardParameters)),
     "CheckedDynamics": ((OnDevice, _ForwardDevice), (ParameterCount, _ForwardParameters)),
+    "CheckedPlanner": ((Discounted, _ForwardGamma),),
 }
 
 
@@ -323,3 +325,28 @@ def checked_dynamics(model: DynamicsModel, label: str) -> DynamicsModel:
     """Wrap ``model`` so that wrongly shaped predictions fail with a line naming ``label``."""
     return model if isinstance(model, CheckedDynamics) \
         else _wrap(CheckedDynamics, model, label)
+
+
+class CheckedPlanner(Planner):
+    """A :class:`Planner` whose actions are shape-checked and whose faults name it."""
+
+    def __init__(self, planner: Planner, label: str) -> None:
+        self.inner = planner
+        self.label = label
+
+    def plan(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        out = call(self.label, "plan()", self.inner.plan, state, goal)
+        if not isinstance(out, torch.Tensor) or out.ndim != 2 or out.shape[0] != state.shape[0]:
+            got = list(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
+            raise UserError(f"{self.label} returned plan() actions of shape {got}, expected "
+                            f"[{state.shape[0]}, action_size]")
+        return out
+
+    def reset(self) -> None:
+        call(self.label, "reset()", self.inner.reset)
+
+
+def checked_planner(planner: Planner, label: str) -> Planner:
+    """Wrap ``planner`` so that its faults and wrongly shaped actions name ``label``."""
+    return planner if isinstance(planner, CheckedPlanner) \
+        else _wrap(CheckedPlanner, planner, label)

@@ -18,10 +18,13 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .contracts import StateLayout, Task
 from .errors import UserError
+
+if TYPE_CHECKING:
+    from .artifacts import DynamicsRun, PolicyRun
 
 #: File of a policy or model run that holds its :class:`FullLayout`.
 LAYOUT_FILE = "layout.json"
@@ -218,6 +221,20 @@ def require_match(expected: FullLayout, got: FullLayout, expected_what: str,
     if diff:
         raise UserError(f"layout of {got_what} differs from the layout of {expected_what} "
                         f"({' and '.join(diff)}): {got.describe()} vs {expected.describe()}")
+
+
+def require_runs_match(task: Task, simulator: str, policy_run: PolicyRun | None = None,
+                       dynamics_run: DynamicsRun | None = None) -> None:
+    """Refuse a policy run or a model run whose recorded layout differs from the task of
+    the simulator they are used with (one line each, both layouts shown).
+
+    Raises:
+        UserError: the first mismatch.
+    """
+    sim = FullLayout.of_task(task, simulator)
+    for kind, run in (("policy run", policy_run), ("dynamics run", dynamics_run)):
+        if run is not None and run.layout is not None:
+            require_match(sim, run.layout, f"simulator '{simulator}'", f"{kind} {run.path}")
 
 
 # --------------------------------------------------------------------------- run files

@@ -213,7 +213,8 @@ def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
             start_curriculum(env, cfg.curriculum, cfg.sim.name)
         ctx = training.make_context(run, cfg.steps, device, cfg.seed, resume_from, monitor,
                                     stop, sink)
-        policy = pol_factory.train(env, pol_opts, ctx)
+        policy = checks.call(checks.label_of(pol_factory), "train()", pol_factory.train,
+                             env, pol_opts, ctx)
         policy.save(run.file("policy"))
         wall, sps = monitor.elapsed_s, monitor.steps_per_s
         last = dict(monitor.last)

@@ -70,11 +70,8 @@ def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tup
 
     sim_factory, sim_opts = resolve_choice(SimulatorChoice.model_validate(config["sim"]), "sim")
     task = sim_factory.make_task(sim_opts)
-    sim_layout = layouts.FullLayout.of_task(task, str(config["sim"]["name"]))
-    sim_what = f"simulator '{config['sim']['name']}'"
     prun = _policy_run(config["policy_run"], config.get("policy_sha256"), str(device))
-    if prun.layout is not None:
-        layouts.require_match(sim_layout, prun.layout, sim_what, f"policy run {prun.path}")
+    layouts.require_runs_match(task, str(config["sim"]["name"]), prun)
     controllers, gamma = [], None
     for method in methods:
         if method == "ppo":
@@ -83,13 +80,14 @@ def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tup
         elif method == "ppo-mpc":
             drun = _dynamics_run(config["dynamics_run"], config.get("dynamics_sha256"),
                                  str(device))
-            layouts.require_match(sim_layout, drun.layout, sim_what,
-                                  f"dynamics run {drun.path}")
+            layouts.require_runs_match(task, str(config["sim"]["name"]), dynamics_run=drun)
             check_compatible(task, prun.policy, drun.model)
             planner_factory, planner_opts = resolve_choice(
                 PlannerChoice.model_validate(config["planner"]), "planner")
-            planner = planner_factory.create(planner_opts, task, prun.policy, drun.model,
-                                             device, int(config["seed"]))
+            label = checks.label_of(planner_factory)
+            planner = checks.checked_planner(checks.call(
+                label, "create()", planner_factory.create, planner_opts, task, prun.policy,
+                drun.model, device, int(config["seed"])), label)
             controllers.append(PlannerController(planner, "ppo-mpc"))
             gamma = float(planner.gamma) if isinstance(planner, Discounted) else None
         else:

@@ -211,6 +211,7 @@ class Sources:
             UserError: a missing artifact, options that fail validation, or a policy or
                 model that does not fit the task.
         """
+        from ..layouts import require_runs_match
         from ..planning.plugin import check_compatible
 
         ppath = self.policy_path(obj)
@@ -232,7 +233,9 @@ class Sources:
             dpath = self.dynamics_path(obj)
             drun = self.model(dpath)
             factory, options = resolve_choice(SimulatorChoice.model_validate(sim), "sim")
-            check_compatible(factory.make_task(options), prun.policy, drun.model)
+            task = factory.make_task(options)
+            require_runs_match(task, self.sim_name, prun, drun)  # before any cell runs
+            check_compatible(task, prun.policy, drun.model)
             config.update({"dynamics_run": str(dpath),
                            "dynamics_sha256": self.digest(drun.weights),
                            "planner": self.planner_choice(prun, **(planner_overrides or {}))})

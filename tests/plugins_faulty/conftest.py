@@ -28,8 +28,10 @@ def faulty(install_dist):
     install_dist(DIST, VERSION, {
         "lookahead.simulators": {n: f"{MODULE}:{c}" for n, c in SIMULATORS.items()},
         "lookahead.policies": {"steady": f"{MODULE}:SteadyPolicyPlugin",
-                               "wild": f"{MODULE}:WildPolicyPlugin"},
+                               "wild": f"{MODULE}:WildPolicyPlugin",
+                               "crashing": f"{MODULE}:CrashingPolicyPlugin"},
         "lookahead.dynamics": {"exact": f"{MODULE}:ExactPlugin"},
+        "lookahead.planners": {"exploding": f"{MODULE}:ExplodingPlannerPlugin"},
     }, {MODULE: SOURCE})
 
     def label(name: str, kind: str = "simulator") -> str:

@@ -15,7 +15,8 @@ one fault a new plugin author could make:
 ``steady`` is a policy (no training: a proportional controller towards the goal) and
 ``exact`` a dynamics model (the honest system's own equations), so that the whole
 pipeline runs in seconds; ``wild`` is a policy whose actions leave ``[-1, 1]`` and whose
-deterministic action is not repeatable.
+deterministic action is not repeatable; ``crashing`` a policy whose ``train`` raises;
+``exploding`` a planner whose ``plan`` raises.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ from lookahead_cli.config import Options
 from lookahead_cli.contracts import (
     DynamicsModel,
     DynamicsPlugin,
+    Planner,
+    PlannerPlugin,
     Policy,
     PolicyPlugin,
     SimulatorPlugin,
@@ -315,3 +318,26 @@ class WildPolicyPlugin(SteadyPolicyPlugin):
     def load(self, directory, device):
         meta = json.loads((Path(directory) / "meta.json").read_text())
         return WildPolicy(meta["obs_size"], meta["action_size"])
+
+
+class ExplodingPlannerPlugin(PlannerPlugin):
+    """A planner whose plan raises (a bug in a third party's planner)."""
+
+    class Options(Options):
+        pass
+
+    summary = "Test-only planner that raises."
+
+    def create(self, options, task, policy, dynamics, device, seed):
+        class Exploding(Planner):
+            def plan(self, state, goal):
+                raise ValueError("singular matrix")
+
+        return Exploding()
+
+
+class CrashingPolicyPlugin(SteadyPolicyPlugin):
+    """A policy plugin whose training code has a bug."""
+
+    def train(self, env, options, ctx):
+        return 1 / 0

@@ -190,3 +190,28 @@ def test_a_fault_in_a_collect_worker_process(faulty, tmp_path):
     # the worker's own traceback is chained into the log
     log = (out / "error.log").read_text()
     assert "RemoteTraceback" in log and "in step" in log and "actuator 3 exploded" in log
+
+
+def test_a_fault_in_a_planner_names_the_planner(honest_runs, faulty):
+    root, policy, _data, model = honest_runs
+    out = root / "pe-exploding"
+    result = run("plan-eval", "--policy-run", str(policy), "--dynamics-run", str(model),
+                 "--episodes", "1", "--num-envs", "1", "--set", "timing_steps=0",
+                 "--planner", "exploding", "--run-dir", str(out), "--device", "cpu")
+    assert result.exit_code == 1, result.output
+    (line,) = errors(result)
+    assert line.startswith(f"error: {faulty('exploding', 'planner')} raised in plan(): "
+                           "ValueError: singular matrix")
+    assert manifest(out)["status"] == "failed"
+
+
+def test_a_fault_in_a_policy_plugins_training_code(faulty, tmp_path):
+    out = tmp_path / "train"
+    result = run("train-policy", "--sim", "honest", "--policy", "crashing", "--steps", "8",
+                 "--num-envs", "2", "--run-dir", str(out), "--device", "cpu")
+    assert result.exit_code == 1, result.output
+    (line,) = errors(result)
+    assert line.startswith(f"error: {faulty('crashing', 'policy')} raised in train(): "
+                           "ZeroDivisionError: division by zero")
+    m = manifest(out)
+    assert m["status"] == "failed" and m["failure"]["exception"] == "PluginError"
