@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .errors import UserError
+from .errors import PluginError, UserError
 
 # --------------------------------------------------------------------------- atomic files
 
@@ -241,15 +241,19 @@ class RunDir:
         self.status = status
 
     def fail(self, exc: BaseException) -> Path:
-        """Mark the run ``failed``: the reason (and any partial files the exception
-        names) in the manifest, the traceback in ``error.log``; returns the log's path."""
+        """Mark the run ``failed``: the reason and the partial files kept (those a
+        :class:`PluginError` names and the run directory's ``*.partial-*.h5``, which
+        ``collect --merge`` merges) in the manifest, the traceback in ``error.log``;
+        returns the log's path."""
         log = self.file(ERROR_LOG)
         atomic_write_text(log, "".join(traceback.format_exception(exc)))
         failure: dict[str, Any] = {"reason": " ".join(str(exc).split()),
                                    "exception": type(exc).__name__, "log": str(log)}
-        partial = getattr(exc, "partial_files", None)
+        named = exc.partial_files if isinstance(exc, PluginError) else []
+        kept = sorted(str(p) for p in self.path.glob("*.partial-*.h5"))  # e.g. training's
+        partial = list(dict.fromkeys([*named, *kept]))
         if partial:
-            failure["partial_files"] = list(partial)
+            failure["partial_files"] = partial
         self.note(failure=failure)
         self.write_manifest("failed")
         return log

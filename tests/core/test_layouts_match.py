@@ -173,6 +173,7 @@ def test_a_run_that_ends_by_an_exception_is_marked_failed(tmp_path):
         with runs.recording_failures() as opened:
             run = runs.RunDir(tmp_path / "r", "collect")
             run.write_manifest("running")
+            (run.path / "transitions.partial-1.h5").write_bytes(b"")  # e.g. training's
             done = runs.RunDir(tmp_path / "done", "collect")
             done.write_manifest("finished")
             err = PluginError("plugin X raised in step(): RuntimeError: boom")
@@ -182,7 +183,8 @@ def test_a_run_that_ends_by_an_exception_is_marked_failed(tmp_path):
     manifest = json.loads((tmp_path / "r" / "manifest.json").read_text())
     assert manifest["status"] == "failed"
     assert manifest["failure"]["exception"] == "PluginError"
-    assert manifest["failure"]["partial_files"] == ["data.partial-1.h5"]
+    assert manifest["failure"]["partial_files"] == [
+        "data.partial-1.h5", str(tmp_path / "r" / "transitions.partial-1.h5")]
     assert manifest["failure"]["reason"].startswith("plugin X raised in step()")
     assert "Traceback" in (tmp_path / "r" / "error.log").read_text()
     # a run that finished is left alone; Ctrl-C is not a failure
