@@ -12,7 +12,8 @@ successes, terminations and time-outs, that:
 * ``info["final_state"]`` is the true last state of an ending episode (not the state
   after the reset), goals change only on a success or a reset, and the per-episode
   statistics add up;
-* the same seed gives the same trajectories, in two environments and after a reset.
+* the same seed gives the same trajectories, in two environments and after a reset;
+* a dataset collected the way ``collect`` does records the task's full layout.
 
 :mod:`lookahead_cli.plugin_check_models` checks dynamics models, policies and planners
 with the same report.
@@ -24,7 +25,9 @@ needed its result.
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -139,7 +142,7 @@ def _t(x: np.ndarray) -> torch.Tensor:
 
 
 def check_simulator(factory: Any, options: BaseModel, settings: SimCheckOptions | None = None,
-                    label: str | None = None) -> CheckReport:
+                    label: str | None = None, name: str = "checked") -> CheckReport:
     """Run every simulator check on ``factory`` with ``options``.
 
     Args:
@@ -147,6 +150,7 @@ def check_simulator(factory: Any, options: BaseModel, settings: SimCheckOptions 
         options: its validated options.
         settings: how long and how wide to check (default :class:`SimCheckOptions`).
         label: how failures name the plugin (default: the registry's label).
+        name: the simulator's entry-point name (recorded in the check's dataset).
 
     Returns:
         the report; ``report.ok`` is ``False`` when a check failed.
@@ -156,7 +160,7 @@ def check_simulator(factory: Any, options: BaseModel, settings: SimCheckOptions 
     try:
         task = _check_task(report, factory, options)
         env = call_plugin(report, "make_env", "make_env()", factory.make_env, options,
-                    s.num_envs, s.seed)
+                          s.num_envs, s.seed)
     except Raised:
         _skip_rest(report, "the simulator could not be built")
         return report
@@ -171,12 +175,14 @@ def check_simulator(factory: Any, options: BaseModel, settings: SimCheckOptions 
         except Exception as exc:  # noqa: BLE001
             report.add("close", "fail", f"close() raised {type(exc).__name__}: {exc}", exc)
     _check_determinism(report, factory, options, s)
+    _check_dataset(report, factory, options, task, s, name)
     return report
 
 
 #: Checks after the environment is built, in order (skipped when it cannot be).
 _LATER = ("reset", "observe", "step_shapes", "finite", "reward", "success", "terminated",
-          "truncated", "final_state", "goal_changes", "episode_stats", "determinism")
+          "truncated", "final_state", "goal_changes", "episode_stats", "determinism",
+          "dataset")
 
 
 def _skip_rest(report: CheckReport, why: str) -> None:
@@ -542,6 +548,38 @@ def _check_determinism(report: CheckReport, factory: Any, options: BaseModel,
                f"resets and {s.determinism_steps} steps; a second reset(seed) repeats the first")
 
 
+def _check_dataset(report: CheckReport, factory: Any, options: BaseModel, task: Task,
+                   s: SimCheckOptions, name: str) -> None:
+    """A few transitions collected the way ``collect`` does (through the core's boundary
+    wrapper and dataset writer), read back: the dataset records the task's full layout."""
+    from .data.collector import ShardJob, run_shard
+    from .data.reader import TransitionDataset
+
+    if any(r.name in ("reset", "step", "step_shapes") and r.status != "pass"
+           for r in report.results):
+        report.add("dataset", "skip", "reset or step failed")
+        return
+    with tempfile.TemporaryDirectory(prefix="lookahead-check-") as tmp:
+        path = Path(tmp) / "check.h5"
+        job = ShardJob(index=0, sim_target="", sim_name=name,
+                       sim_options=options.model_dump(mode="json"), num_envs=s.num_envs,
+                       seed=s.seed, transitions=4 * s.num_envs, path=str(path),
+                       attrs={"simulator": name}, sim_label=report.plugin)
+        try:
+            call_plugin(report, "dataset", "collecting", run_shard, job, factory=factory)
+        except Raised:
+            return
+        with TransitionDataset(path) as ds:
+            recorded, rows = FullLayout.from_attrs(ds.attrs), ds.num_transitions
+    diff = differences(FullLayout.of_task(task, name), recorded)
+    if diff:
+        report.add("dataset", "fail", f"the dataset records another layout than the task's "
+                   f"({' and '.join(diff)}): {recorded.describe()}")
+    else:
+        report.add("dataset", "pass", f"{rows} transitions collected and read back with the "
+                   f"task's layout: {recorded.describe()}")
+
+
 # --------------------------------------------------------------------------- from layers
 
 
@@ -560,4 +598,4 @@ def check_sim_layers(layers: Layers) -> CheckReport:
     """
     resolved = layers.resolve(CheckSimConfig)
     entry, factory, options = resolved.plugins["sim"]
-    return check_simulator(factory, options, resolved.config, entry.label)
+    return check_simulator(factory, options, resolved.config, entry.label, entry.name)
