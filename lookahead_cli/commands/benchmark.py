@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from ..stages.sweep import cost as cost_stage
+from ..stages.sweep import resolve_cost
 from ..sweeps.grid import parse_grid, parse_names
 from . import bench_learn, bench_planner, bench_sim, bench_train
 from .common import (
@@ -77,4 +78,4 @@ def cost(
                  "dynamics_run": as_str(dynamics_run), "episodes": episodes,
                  "num_envs": num_envs, "timing_steps": timing_steps}),
         **sweep_flags(executor, workers, address, retries)})
-    session.show(cost_stage(layers, session.run_dir))
+    session.show(cost_stage(resolve_cost(layers), session.run_dir))

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from ..stages.base import StageReport
-from ..stages.collect import CollectConfig, merge_shards
+from ..stages.collect import CollectConfig, merge_shards, resolve
 from ..stages.collect import collect as collect_stage
 from .common import (
     ActuationOpt,
@@ -57,10 +57,10 @@ def collect(
     worker writes a shard, merged at the end; after a Ctrl-C the partial shards are kept
     and `lookahead collect --merge SHARD ... --out FILE` merges them.
     """
-    layers = session.layers(flags({
+    cfg = resolve(session.layers(flags({
         "policy_run": as_str(policy_run), "object": object, "actuation": actuation,
         "density": density, "size": size, "transitions": transitions, "noise": noise,
-        "out": as_str(out), "num_envs": num_envs, "workers": workers}))
+        "out": as_str(out), "num_envs": num_envs, "workers": workers})))
     if merge:
-        return merge_shards(layers, list(merge), session.run_dir, force)
-    return collect_stage(layers, session.run_dir, force)
+        return merge_shards(cfg, list(merge), session.run_dir, force)
+    return collect_stage(cfg, session.run_dir, force)

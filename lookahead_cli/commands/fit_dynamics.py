@@ -9,6 +9,7 @@ import typer
 
 from ..stages.base import StageReport
 from ..stages.fit import fit_dynamics as fit_stage
+from ..stages.fit import resolve
 from .common import (
     DatasetOpt,
     Session,
@@ -36,5 +37,5 @@ def fit_dynamics(
     1, 2, 5 and 20 steps on held-out episodes, and a plot of predicted against true
     trajectories.
     """
-    return fit_stage(session.layers(flags({
-        "dataset": as_str(dataset), "epochs": epochs})), session.run_dir, force)
+    cfg = resolve(session.layers(flags({"dataset": as_str(dataset), "epochs": epochs})))
+    return fit_stage(cfg, session.run_dir, force)

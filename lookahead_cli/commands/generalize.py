@@ -8,6 +8,7 @@ import typer
 
 from ..stages.base import StageReport
 from ..stages.sweep import generalize as generalize_stage
+from ..stages.sweep import resolve_generalize
 from ..sweeps.generalize import GeneralizeConfig
 from ..sweeps.grid import parse_grid, parse_names
 from ..sweeps.options import GRID_HELP
@@ -74,7 +75,7 @@ def generalize(
     <run>/cells/<id>.json; run again with the same --run-dir to skip finished cells.
     Writes report.md, report.json, results.csv, table.csv and generalize.png.
     """
-    return generalize_stage(session.layers({
+    return generalize_stage(resolve_generalize(session.layers({
         **flags({"object": parse_names(object, "--object") if object is not None else None,
                  "density": parse_grid(density, "--density", positive=True)
                  if density is not None else None,
@@ -85,4 +86,4 @@ def generalize(
                  "trajectories": trajectories, "elites": elites, "episodes": episodes,
                  "num_envs": num_envs, "policy_object": policy_object}),
         **sweep_flags(executor, workers, address, retries),
-    }), session.run_dir)
+    })), session.run_dir)

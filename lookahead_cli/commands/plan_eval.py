@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from ..stages.base import StageReport
-from ..stages.evaluate import PlanEvalConfig
+from ..stages.evaluate import PlanEvalConfig, resolve
 from ..stages.evaluate import plan_eval as plan_eval_stage
 from .common import (
     ActuationOpt,
@@ -55,9 +55,9 @@ def plan_eval(
     report.json, results.csv, episodes.csv and plan_eval.png (and episode.gif with
     --video) into the run directory.
     """
-    return plan_eval_stage(session.layers(flags({
+    return plan_eval_stage(resolve(session.layers(flags({
         "object": object, "actuation": actuation,
         "policy_run": as_str(policy_run), "dynamics_run": as_str(dynamics_run),
         "horizon": horizon, "trajectories": trajectories, "elites": elites,
-        "episodes": episodes, "num_envs": num_envs, "video": video or None})),
+        "episodes": episodes, "num_envs": num_envs, "video": video or None}))),
         session.run_dir)

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from ..stages.base import StageReport
-from ..stages.train import TrainPolicyConfig
+from ..stages.train import TrainPolicyConfig, resolve
 from ..stages.train import train_policy as train_stage
 from .common import (
     ActuationOpt,
@@ -41,4 +41,4 @@ def train_policy(
     """
     layers = session.layers(flags({"object": object, "actuation": actuation,
                                    "steps": steps, "num_envs": num_envs}))
-    return train_stage(layers, run_dir=session.run_dir, resume=resume)
+    return train_stage(resolve(layers, resume), run_dir=session.run_dir, resume=resume)

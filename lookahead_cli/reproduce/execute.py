@@ -22,14 +22,19 @@ from .stages import Stage
 #: ``run(layers, stage, resume)`` of each command a study runs.
 RUNNERS: dict[str, Callable[[Layers, Stage, bool], StageReport]] = {
     "train-policy": lambda layers, stage, resume: train.train_policy(
-        layers, run_dir=None if resume else stage.dir, resume=stage.dir if resume else None),
+        train.resolve(layers, stage.dir if resume else None),
+        run_dir=None if resume else stage.dir, resume=stage.dir if resume else None),
     # force: the directory already holds stage.yaml and stage.json
-    "collect": lambda layers, stage, _resume: collect.collect(layers, stage.dir, force=True),
-    "fit-dynamics": lambda layers, stage, _resume: fit.fit_dynamics(layers, stage.dir,
-                                                                    force=True),
-    "plan-eval": lambda layers, stage, _resume: evaluate.plan_eval(layers, stage.dir),
-    "generalize": lambda layers, stage, _resume: sweep.generalize(layers, stage.dir),
-    "benchmark cost": lambda layers, stage, _resume: sweep.cost(layers, stage.dir),
+    "collect": lambda layers, stage, _resume: collect.collect(collect.resolve(layers),
+                                                              stage.dir, force=True),
+    "fit-dynamics": lambda layers, stage, _resume: fit.fit_dynamics(
+        fit.resolve(layers), stage.dir, force=True),
+    "plan-eval": lambda layers, stage, _resume: evaluate.plan_eval(evaluate.resolve(layers),
+                                                                   stage.dir),
+    "generalize": lambda layers, stage, _resume: sweep.generalize(
+        sweep.resolve_generalize(layers), stage.dir),
+    "benchmark cost": lambda layers, stage, _resume: sweep.cost(sweep.resolve_cost(layers),
+                                                                stage.dir),
 }
 
 

@@ -1,7 +1,7 @@
 """What every stage shares: where its config comes from, its run directory and its report.
 
-A stage function takes :class:`Layers` (the config's sources, lowest first), resolves
-them into its typed config (the only place that config is built), runs, and returns a
+A stage module's ``resolve`` builds its typed config from :class:`Layers` (the config's
+sources, lowest first); the stage function takes that config, runs, and returns a
 :class:`StageReport`; it prints progress on stderr and never prints the report. The
 command that called it prints the report; a study
 (:mod:`lookahead_cli.reproduce`) keeps it.
@@ -74,6 +74,21 @@ class StageReport:
     status: str = "finished"
     run: runs.RunDir | None = None
     exit_code: int = 0
+
+
+def with_plugins(cfg: cfgmod.CommandConfig) -> cfgmod.Resolved:
+    """A validated config with the plugin of each of its plugin choices loaded (their
+    options validated and filled in), as ``Layers.resolve`` does with ``load_plugins``.
+
+    Raises:
+        UserError: an unknown plugin, or options that fail validation.
+    """
+    resolved = cfgmod.Resolved(cfg)
+    for name in type(cfg).model_fields:
+        choice = getattr(cfg, name)
+        if isinstance(choice, cfgmod.PluginChoice):
+            resolved.plugins[name] = cfgmod.load_choice(choice, prefix=name)
+    return resolved
 
 
 def open_run(command: str, resolved: cfgmod.Resolved, run_dir: Path | None,

@@ -61,11 +61,22 @@ class CollectConfig(CommandConfig):
                                 "<run>/transitions.h5).")
 
 
-def collect(layers: Layers, run_dir: Path | None = None, force: bool = False) -> StageReport:
+def resolve(layers: Layers) -> CollectConfig:
+    """collect's config from its sources (the simulator not laid over the policy run's
+    yet, plugins not loaded).
+
+    Raises:
+        UserError: a file, path or value that fails.
+    """
+    return layers.resolve(CollectConfig, load_plugins=False).config
+
+
+def collect(cfg: CollectConfig, run_dir: Path | None = None,
+            force: bool = False) -> StageReport:
     """Collect a transition dataset (HDF5) with an exploratory policy.
 
     Args:
-        layers: the config's sources.
+        cfg: the config (its simulator is laid over the policy run's here).
         run_dir: where the run writes.
         force: overwrite ``out``, write into a non-empty ``run_dir``.
 
@@ -76,7 +87,6 @@ def collect(layers: Layers, run_dir: Path | None = None, force: bool = False) ->
     Raises:
         UserError: a config, policy or output that fails.
     """
-    cfg: CollectConfig = layers.resolve(CollectConfig, load_plugins=False).config
     check_run_dir(run_dir, force)
     pr = None
     if cfg.policy_run is not None:
@@ -283,16 +293,15 @@ def _markdown(r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def merge_shards(layers: Layers, shards: list[Path], run_dir: Path | None = None,
+def merge_shards(cfg: CollectConfig, shards: list[Path], run_dir: Path | None = None,
                  force: bool = False) -> StageReport:
     """Merge dataset shards (e.g. the partial ones of a stopped collect) into ``out``.
 
     Raises:
         UserError: no ``out``, an ``out`` that exists without ``force``, or a bad shard.
     """
-    resolved = layers.resolve(CollectConfig, load_plugins=False)
-    cfg: CollectConfig = resolved.config
     cfg.sim = lay_sim_over(None, cfg.sim)
+    resolved = Resolved(cfg)
     check_run_dir(run_dir, force)
     if cfg.out is None:
         raise UserError("--merge needs --out FILE")

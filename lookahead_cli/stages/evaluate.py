@@ -57,14 +57,22 @@ SHIPPED_DEFAULTS: dict[str, Any] = {"episodes": 8}
 SHIPPED_OBJECT, SHIPPED_ACTUATION = "cube", "full"
 
 
-def resolve_plan_eval(layers: Layers) -> PlanEvalConfig:
-    """plan-eval's config; the shipped artifacts (and :data:`SHIPPED_DEFAULTS`) when
-    neither run is given.
+def resolve(layers: Layers) -> PlanEvalConfig:
+    """plan-eval's config from its sources (plugins not loaded yet).
 
     Raises:
-        UserError: a value that fails, or missing shipped artifacts.
+        UserError: a file, path or value that fails.
     """
-    cfg: PlanEvalConfig = layers.resolve(PlanEvalConfig, load_plugins=False).config
+    return layers.resolve(PlanEvalConfig, load_plugins=False).config
+
+
+def _artifacts(cfg: PlanEvalConfig) -> None:
+    """The shipped artifacts (and :data:`SHIPPED_DEFAULTS` under every field the user
+    set) when neither run is given; both runs checked.
+
+    Raises:
+        UserError: a missing run or missing shipped artifacts.
+    """
     if cfg.policy_run is None and cfg.dynamics_run is None:
         obj = cfg.sim.options.get("object") or SHIPPED_OBJECT
         act = cfg.sim.options.get("actuation") or SHIPPED_ACTUATION
@@ -79,20 +87,24 @@ def resolve_plan_eval(layers: Layers) -> PlanEvalConfig:
                           soft_wrap=True)
     runs.require_run_dir(cfg.policy_run, "--policy-run", must_have="policy")
     runs.require_run_dir(cfg.dynamics_run, "--dynamics-run", must_have="model")
-    return cfg
 
 
-def plan_eval(layers: Layers, run_dir: Path | None = None) -> StageReport:
+def plan_eval(cfg: PlanEvalConfig, run_dir: Path | None = None) -> StageReport:
     """Run PPO and PPO-MPC on the same seeds, starts and goals; the paper's table.
 
     Writes report.md, report.json, results.csv, episodes.csv and plan_eval.png (and
     episode.gif with ``video``) into the run directory.
 
+    Args:
+        cfg: the config (filled in here: the shipped runs when none is given, the
+            simulator and planner choices with every option).
+        run_dir: where the run writes.
+
     Raises:
         UserError: a config, artifact or plugin that fails (one line).
         KeyboardInterrupt: Ctrl-C (the manifest says ``interrupted``).
     """
-    cfg = resolve_plan_eval(layers)
+    _artifacts(cfg)
     dev = runs.resolve_device(cfg.device)
     if cfg.torch_threads is not None:
         torch.set_num_threads(cfg.torch_threads)

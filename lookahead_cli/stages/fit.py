@@ -26,7 +26,7 @@ from ..data import model_errors, report
 from ..data.reader import TransitionDataset, open_dataset
 from ..errors import UserError
 from ..plots.dynamics import plot_trajectory
-from .base import Layers, StageReport, finish_run, open_run
+from .base import Layers, StageReport, finish_run, open_run, with_plugins
 
 COMMAND = "fit-dynamics"
 
@@ -134,7 +134,16 @@ def check_simulator(ds: TransitionDataset) -> str:
     return f"matches simulator '{name}'"
 
 
-def fit_dynamics(layers: Layers, run_dir: Path | None = None,
+def resolve(layers: Layers) -> FitDynamicsConfig:
+    """fit-dynamics's config from its sources (plugins not loaded yet).
+
+    Raises:
+        UserError: a file, path or value that fails.
+    """
+    return layers.resolve(FitDynamicsConfig, load_plugins=False).config
+
+
+def fit_dynamics(cfg: FitDynamicsConfig, run_dir: Path | None = None,
                  force: bool = False) -> StageReport:
     """Fit a dynamics model on a transition dataset; report its errors.
 
@@ -143,15 +152,14 @@ def fit_dynamics(layers: Layers, run_dir: Path | None = None,
     held-out episodes, and a plot of predicted against true trajectories.
 
     Args:
-        layers: the config's sources.
+        cfg: the config (its dynamics plugin is loaded here).
         run_dir: where the run writes.
         force: write into a non-empty ``run_dir``.
 
     Raises:
-        UserError: a config or dataset that fails.
+        UserError: a plugin, dataset or directory that fails.
     """
-    resolved = layers.resolve(FitDynamicsConfig)
-    cfg: FitDynamicsConfig = resolved.config
+    resolved = with_plugins(cfg)
     check_run_dir(run_dir, force)
     ds = open_dataset(cfg.dataset, max_memory_bytes=int(cfg.max_memory_gb * 2**30))
     with ds:

@@ -30,8 +30,7 @@ EXIT_CELLS_FAILED = 1
 
 def run_eval_sweep(
     command: str,
-    layers: Layers,
-    model: type[EvalSweepConfig],
+    cfg: EvalSweepConfig,
     plan: Callable[[Any, Sources], Any],
     report: Callable[[Any, SweepOutcome, RunDir, Any, Sources], tuple[dict[str, Any], str]],
     tag: Callable[[Any, Sources, Any], str],
@@ -41,8 +40,7 @@ def run_eval_sweep(
 
     Args:
         command: its name (the manifest's, the default run directory's).
-        layers: its config's sources.
-        model: its config model.
+        cfg: its config.
         plan: ``plan(cfg, sources)`` -> an object with ``cells``.
         report: ``report(plan, outcome, run, cfg, sources)`` -> (report, Markdown).
         tag: ``tag(cfg, sources, plan)`` -> the default run directory's suffix.
@@ -52,7 +50,6 @@ def run_eval_sweep(
         the report; ``exit_code`` 1 when cells failed after their retries, 130 when
         stopped by Ctrl-C.
     """
-    cfg = layers.resolve(model, load_plugins=False).config
     sources = Sources(cfg, resolve_device(cfg.device))
     grid = plan(cfg, sources)
     if cfg.sweep.executor == "local" and command == "benchmark-cost" and (
@@ -92,7 +89,26 @@ def run_eval_sweep(
     return finish_run(run, rep, markdown, status=status, exit_code=code)
 
 
-def generalize(layers: Layers, run_dir: Path | None = None) -> StageReport:
+def resolve_generalize(layers: Layers) -> sweep_generalize.GeneralizeConfig:
+    """generalize's config from its sources (plugins not loaded yet).
+
+    Raises:
+        UserError: a file, path or value that fails.
+    """
+    return layers.resolve(sweep_generalize.GeneralizeConfig, load_plugins=False).config
+
+
+def resolve_cost(layers: Layers) -> sweep_cost.CostConfig:
+    """benchmark cost's config from its sources (plugins not loaded yet).
+
+    Raises:
+        UserError: a file, path or value that fails.
+    """
+    return layers.resolve(sweep_cost.CostConfig, load_plugins=False).config
+
+
+def generalize(cfg: sweep_generalize.GeneralizeConfig,
+               run_dir: Path | None = None) -> StageReport:
     """PPO against PPO-MPC as the object changes: a density, size or object sweep."""
 
     def tag(cfg: Any, sources: Sources, gplan: Any) -> str:
@@ -100,13 +116,12 @@ def generalize(layers: Layers, run_dir: Path | None = None) -> StageReport:
             return "objects"
         return f"{sources.objects[0]}-{gplan.swept}"
 
-    return run_eval_sweep("generalize", layers, sweep_generalize.GeneralizeConfig,
-                          sweep_generalize.plan, sweep_generalize.report, tag, run_dir)
+    return run_eval_sweep("generalize", cfg, sweep_generalize.plan, sweep_generalize.report,
+                          tag, run_dir)
 
 
-def cost(layers: Layers, run_dir: Path | None = None) -> StageReport:
+def cost(cfg: sweep_cost.CostConfig, run_dir: Path | None = None) -> StageReport:
     """Seconds per step and runtime per success of PPO and PPO-MPC over (H, N, E)."""
-    return run_eval_sweep("benchmark-cost", layers, sweep_cost.CostConfig, sweep_cost.plan,
-                          sweep_cost.report,
+    return run_eval_sweep("benchmark-cost", cfg, sweep_cost.plan, sweep_cost.report,
                           lambda cfg, sources, cplan: "-".join(map(str, sources.objects)),
                           run_dir)

@@ -24,7 +24,7 @@ from ..console import err_console
 from ..contracts import CurriculumEnv, TrainingOutcome, VectorEnv
 from ..errors import UserError
 from ..task.curriculum import GoalCurriculumOptions
-from .base import Layers, StageReport, finish_run, open_run
+from .base import Layers, StageReport, finish_run, open_run, with_plugins
 
 COMMAND = "train-policy"
 
@@ -97,12 +97,27 @@ def _markdown(report: dict[str, Any]) -> str:
     ])
 
 
-def train_policy(layers: Layers, run_dir: Path | None = None,
+def resolve(layers: Layers, resume: Path | None = None) -> TrainPolicyConfig:
+    """train-policy's config from its sources (plugins not loaded yet); to continue
+    ``resume``, that run's own config is the lowest layer.
+
+    Raises:
+        UserError: a file, path or value that fails; ``resume`` is not a train-policy run.
+    """
+    if resume is not None:
+        path = runs.require_run_dir(resume, "--resume")
+        training_config_of(path)
+        layers = layers.under(path / "config.yaml")
+    return layers.resolve(TrainPolicyConfig, load_plugins=False).config
+
+
+def train_policy(cfg: TrainPolicyConfig, run_dir: Path | None = None,
                  resume: Path | None = None) -> StageReport:
     """Train a policy and value function (e.g. on the RH8DR hand and a cube).
 
     Args:
-        layers: the config's sources.
+        cfg: the config (with ``resume``: the run's own, as :func:`resolve` lays it, with
+            only :data:`RESUMABLE_CHANGES` changed).
         run_dir: where the run writes (not with ``resume``).
         resume: a train-policy run directory to continue from its last checkpoint.
 
@@ -116,10 +131,8 @@ def train_policy(layers: Layers, run_dir: Path | None = None,
         training_config_of(resume)
         saved = cfgmod.resolve(TrainPolicyConfig, [resume / "config.yaml"]).config \
             .model_dump(mode="json")
-        layers = layers.under(resume / "config.yaml")
         run_dir = resume
-    resolved = layers.resolve(TrainPolicyConfig)
-    cfg: TrainPolicyConfig = resolved.config
+    resolved = with_plugins(cfg)
     resume_from, start_step = None, 0
     if resume is not None and saved is not None:
         _check_unchanged(saved, cfg)

@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from lookahead_cli.cli import app
 from lookahead_cli.stages.base import Layers
-from lookahead_cli.stages.evaluate import plan_eval
+from lookahead_cli.stages.evaluate import PlanEvalConfig, plan_eval, resolve
 from tests.fakes.point import write_dynamics_run, write_policy_run
 
 SETTINGS = ["--set", "planner.options.trajectories=32", "--set", "episodes=3",
@@ -34,8 +34,8 @@ def test_the_command_the_library_and_a_one_cell_sweep_agree(tmp_path, fake_plugi
 
     # the stage function: the same report, nothing printed on stdout
     sets = [SETTINGS[i + 1] for i in range(0, len(SETTINGS), 2)]
-    report = plan_eval(Layers(sets=sets, flags={"policy_run": str(prun),
-                                                "dynamics_run": str(drun)}),
+    report = plan_eval(resolve(Layers(sets=sets, flags={"policy_run": str(prun),
+                                                        "dynamics_run": str(drun)})),
                        run_dir=tmp_path / "lib")
     assert capsys.readouterr().out == ""
     assert report.exit_code == 0 and report.status == "finished"
@@ -44,6 +44,13 @@ def test_the_command_the_library_and_a_one_cell_sweep_agree(tmp_path, fake_plugi
     assert report.data["gain"] == by_cli["gain"]
     assert json.loads((tmp_path / "lib" / "report.json").read_text())["rows"] == \
         report.data["rows"]
+
+    # a config built in Python, without any layers
+    typed = plan_eval(PlanEvalConfig(policy_run=prun, dynamics_run=drun, episodes=3,
+                                     num_envs=2, timing_steps=0,
+                                     planner={"options": {"trajectories": 32}}),
+                      run_dir=tmp_path / "typed")
+    assert _steady(typed.data["rows"]) == _steady(by_cli["rows"])
 
     # a one-value density sweep at the nominal density runs the same evaluation
     sweep = CliRunner().invoke(app, ["generalize", *runs, *SETTINGS, "--density", "1",
