@@ -1,4 +1,4 @@
-"""``lookahead plan-eval``: the flags of :func:`lookahead_cli.stages.evaluate.plan_eval`."""
+"""``lookahead plan-eval``: the flags of :func:`lookahead_cli.stages.plan_eval.plan_eval`."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from typing import Annotated
 import typer
 
 from ..stages.base import StageReport
-from ..stages.evaluate import PlanEvalConfig, resolve
-from ..stages.evaluate import plan_eval as plan_eval_stage
+from ..stages.plan_eval import PlanEvalConfig, resolve
+from ..stages.plan_eval import plan_eval as plan_eval_stage
 from .common import (
     ActuationOpt,
     DynamicsRunOpt,

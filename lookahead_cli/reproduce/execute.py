@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 
 from ..errors import UserError
-from ..stages import collect, evaluate, fit, sweep, train
+from ..stages import collect, fit, plan_eval, sweep, train
 from ..stages.base import EXIT_INTERRUPTED, Layers, StageReport
 from .stages import Stage
 
@@ -29,8 +29,8 @@ RUNNERS: dict[str, Callable[[Layers, Stage, bool], StageReport]] = {
                                                               stage.dir, force=True),
     "fit-dynamics": lambda layers, stage, _resume: fit.fit_dynamics(
         fit.resolve(layers), stage.dir, force=True),
-    "plan-eval": lambda layers, stage, _resume: evaluate.plan_eval(evaluate.resolve(layers),
-                                                                   stage.dir),
+    "plan-eval": lambda layers, stage, _resume: plan_eval.plan_eval(
+        plan_eval.resolve(layers), stage.dir),
     "generalize": lambda layers, stage, _resume: sweep.generalize(
         sweep.resolve_generalize(layers), stage.dir),
     "benchmark cost": lambda layers, stage, _resume: sweep.cost(sweep.resolve_cost(layers),

@@ -19,8 +19,8 @@ from typing import Any
 
 from ..data.merge import merge_datasets
 from ..stages.collect import CollectConfig
-from ..stages.evaluate import PlanEvalConfig
 from ..stages.fit import FitDynamicsConfig
+from ..stages.plan_eval import PlanEvalConfig
 from ..stages.train import TrainPolicyConfig
 from ..sweeps.cost import CostConfig
 from ..sweeps.generalize import GeneralizeConfig

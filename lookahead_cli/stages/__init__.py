@@ -3,7 +3,7 @@
 * :mod:`.train`: ``train_policy(cfg)`` (a PPO policy and value function);
 * :mod:`.collect`: ``collect(cfg)`` and ``merge_shards(cfg, shards)`` (a dataset);
 * :mod:`.fit`: ``fit_dynamics(cfg)`` (a dynamics model and its error table);
-* :mod:`.evaluate`: ``plan_eval(cfg)`` (PPO against PPO-MPC, one cell of the evaluation);
+* :mod:`.plan_eval`: ``plan_eval(cfg)`` (PPO against PPO-MPC, one cell of the evaluation);
 * :mod:`.sweep`: ``generalize(cfg)`` and ``cost(cfg)`` (many cells of the same evaluation);
 * :mod:`.learn`: ``learn_benchmark(layers)`` (checkpoints of training runs);
 * :mod:`.base`: :class:`~.base.Layers` (where a config comes from),

@@ -118,7 +118,7 @@ def test_a_shared_flag_sets_one_path_in_every_command():
 
 def test_help_shows_the_fields_default_and_description():
     from lookahead_cli.planning.plugin import LookaheadOptions
-    from lookahead_cli.stages.evaluate import PlanEvalConfig
+    from lookahead_cli.stages.plan_eval import PlanEvalConfig
 
     info = opts.field_of(PlanEvalConfig, "planner.options.horizon")
     assert info is LookaheadOptions.model_fields["horizon"]

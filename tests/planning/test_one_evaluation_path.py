@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from lookahead_cli.cli import app
 from lookahead_cli.stages.base import Layers
-from lookahead_cli.stages.evaluate import PlanEvalConfig, plan_eval, resolve
+from lookahead_cli.stages.plan_eval import PlanEvalConfig, plan_eval, resolve
 from tests.fakes.point import write_dynamics_run, write_policy_run
 
 SETTINGS = ["--set", "planner.options.trajectories=32", "--set", "episodes=3",
