@@ -158,11 +158,15 @@ def load_policy_run(path: Path | None, device: Any, role: str = "--policy-run") 
 
 
 def _derived_layout(sim: SimulatorChoice) -> FullLayout | None:
-    """The layout ``sim``'s plugin gives for its options (``None``: not installed)."""
+    """The layout ``sim``'s plugin gives for its options (``None``: not installed, or
+    options it no longer takes; whatever uses the run then fails on them itself)."""
     if not any(e.name == sim.name for e in registry.list_plugins("simulator")):
         return None
-    _entry, factory, options = load_choice(sim.model_copy(deep=True), prefix="sim")
-    return FullLayout.of_task(factory.make_task(options), sim.name)
+    try:
+        _entry, factory, options = load_choice(sim.model_copy(deep=True), prefix="sim")
+        return FullLayout.of_task(factory.make_task(options), sim.name)
+    except UserError:
+        return None
 
 
 def load_dynamics_run(path: Path | None, device: Any, role: str = "--dynamics-run") -> DynamicsRun:
