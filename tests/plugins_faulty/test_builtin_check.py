@@ -21,3 +21,20 @@ def test_builtin_hand_simulators_keep_the_contract(name):
     statuses = {r.name: r.status for r in report.results}
     assert statuses["reward"] == statuses["determinism"] == "pass"
     assert statuses["reserved_names"] == "pass"
+
+
+def test_the_boundary_overhead_benchmark_prints_its_rows():
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, str(root / "examples" / "benchmarks" /
+                                              "boundary_overhead.py"),
+                          "--sim", "gym", "--calls", "5", "--rounds", "1"], cwd=root,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    rows = json.loads(out.stdout)["rows"]
+    assert set(rows) == {"step", "act", "predict"}
+    assert all(r["direct_us"] > 0 and r["wrapped_us"] > 0 for r in rows.values())
