@@ -18,15 +18,10 @@ from .common import (
 from .generalize import EpisodesOpt, NumEnvsOpt, ObjectsOpt
 from .options import as_str, flags
 from .sweep_flags import (
-    AddressOpt,
     ElitesGridOpt,
-    ExecutorOpt,
     HorizonGridOpt,
-    RetriesOpt,
     TimingStepsOpt,
     TrajectoriesGridOpt,
-    WorkersOpt,
-    sweep_flags,
 )
 
 app = typer.Typer(help="Benchmarks that print figures: sim, train, planner, cost, learn.",
@@ -40,7 +35,7 @@ app.command("learn")(bench_learn.learn)
 
 
 @app.command("cost")
-@command("benchmark-cost", plugins=("inherited_sim", "planner"))
+@command("benchmark-cost", plugins=("inherited_sim", "planner"), sweep=True)
 def cost(
     session: Session,
     object: ObjectsOpt = None,
@@ -53,10 +48,6 @@ def cost(
     episodes: EpisodesOpt = None,
     num_envs: NumEnvsOpt = None,
     timing_steps: TimingStepsOpt = None,
-    executor: ExecutorOpt = None,
-    workers: WorkersOpt = None,
-    address: AddressOpt = None,
-    retries: RetriesOpt = None,
 ) -> None:
     """Seconds per step and runtime per success of PPO and PPO-MPC over (H, N, E).
 
@@ -76,6 +67,5 @@ def cost(
         **flags({"object": objects, **grids}, grid=("object", *grids)),
         **flags({"actuation": actuation, "policy_run": as_str(policy_run),
                  "dynamics_run": as_str(dynamics_run), "episodes": episodes,
-                 "num_envs": num_envs, "timing_steps": timing_steps}),
-        **sweep_flags(executor, workers, address, retries)})
+                 "num_envs": num_envs, "timing_steps": timing_steps})})
     session.show(cost_stage(resolve_cost(layers), session.run_dir))

@@ -153,6 +153,7 @@ class Session:
     json_out: bool = False
     debug: bool = False
     plugin_flags: dict[str, str | None] = field(default_factory=dict)
+    section_flags: dict[str, Any] = field(default_factory=dict)
 
     @contextlib.contextmanager
     def guard(self) -> Iterator[None]:
@@ -184,6 +185,7 @@ class Session:
         all_flags: dict[str, Any] = {"seed": self.seed, "device": self.device}
         for section, name in self.plugin_flags.items():
             all_flags[f"{section}.name"] = name
+        all_flags.update(self.section_flags)
         all_flags.update(flags or {})
         return Layers(list(self.config or []), list(self.set_ or []), all_flags)
 
@@ -245,7 +247,8 @@ PLUGIN_OPTIONS: dict[str, Any] = {"sim": SimOpt, "inherited_sim": InheritedSimOp
 
 
 def command(name: str, plugins: tuple[str, ...] = (), common: tuple[str, ...] = tuple(COMMON),
-            replace: dict[str, Any] | None = None) -> Callable[[Callable[..., Any]], Any]:
+            replace: dict[str, Any] | None = None,
+            sweep: bool = False) -> Callable[[Callable[..., Any]], Any]:
     """Make ``fn(session, **flags) -> StageReport | None`` a typer command.
 
     The command gets ``fn``'s own options, then the ``common`` ones (``--config``,
@@ -260,8 +263,14 @@ def command(name: str, plugins: tuple[str, ...] = (), common: tuple[str, ...] = 
         common: common options it takes.
         replace: annotations that replace a common option's (e.g. reproduce's
             ``--run-dir``, the study directory).
+        sweep: a sweep command: ``--executor``, ``--workers``, ``--address`` and
+            ``--retries`` (the ``sweep`` section) come first.
     """
-    extra: dict[str, tuple[Any, Any]] = {k: COMMON[k] for k in common}
+    from .sweep_flags import SWEEP_OPTIONS
+
+    sections = dict(SWEEP_OPTIONS) if sweep else {}
+    extra: dict[str, tuple[Any, Any]] = {k: (v, None) for k, v in sections.items()}
+    extra.update({k: COMMON[k] for k in common})
     for key, annotation in (replace or {}).items():
         extra[key] = (annotation, extra[key][1])
     for plugin in plugins:
@@ -279,7 +288,9 @@ def command(name: str, plugins: tuple[str, ...] = (), common: tuple[str, ...] = 
         @functools.wraps(fn)
         def run(**kw: Any) -> None:
             shared = {key: kw.pop(key) for key in extra}
+            section_flags = {f"sweep.{key}": shared.pop(key) for key in sections}
             session = session_from(name, **shared)
+            session.section_flags = section_flags
             with session.guard():
                 report = fn(session, **kw)
                 if report is not None:

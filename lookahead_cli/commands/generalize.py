@@ -20,13 +20,6 @@ from .common import (
     command,
 )
 from .options import as_str, field_option, flags
-from .sweep_flags import (
-    AddressOpt,
-    ExecutorOpt,
-    RetriesOpt,
-    WorkersOpt,
-    sweep_flags,
-)
 
 ObjectsOpt = Annotated[Optional[str], typer.Option(
     "--object", help="Object evaluated, or A,B,... to sweep objects (default: the policy "
@@ -45,7 +38,7 @@ EpisodesOpt = field_option(GeneralizeConfig, "episodes", "--episodes",
 NumEnvsOpt = field_option(GeneralizeConfig, "num_envs", "--num-envs", note="Per cell.")
 
 
-@command("generalize", plugins=("inherited_sim", "planner"))
+@command("generalize", plugins=("inherited_sim", "planner"), sweep=True)
 def generalize(
     session: Session,
     object: ObjectsOpt = None,
@@ -60,10 +53,6 @@ def generalize(
     elites: ElitesOpt = None,
     episodes: EpisodesOpt = None,
     num_envs: NumEnvsOpt = None,
-    executor: ExecutorOpt = None,
-    workers: WorkersOpt = None,
-    address: AddressOpt = None,
-    retries: RetriesOpt = None,
 ) -> StageReport:
     """PPO against PPO-MPC as the object changes: the paper's generalization tables.
 
@@ -85,5 +74,4 @@ def generalize(
                  "dynamics_run": as_str(dynamics_run), "horizon": horizon,
                  "trajectories": trajectories, "elites": elites, "episodes": episodes,
                  "num_envs": num_envs, "policy_object": policy_object}),
-        **sweep_flags(executor, workers, address, retries),
     })), session.run_dir)

@@ -1,4 +1,5 @@
-"""The flags both sweep commands share, made from the config fields they set."""
+"""The flags both sweep commands share, made from the config fields they set; ``command(...,
+sweep=True)`` adds the ``sweep`` section's."""
 
 from __future__ import annotations
 
@@ -19,8 +20,6 @@ ElitesGridOpt = field_option(CostConfig, "elites", "--elites", kind=str, note=GR
 TimingStepsOpt = field_option(CostConfig, "timing_steps", "--timing-steps")
 
 
-def sweep_flags(executor: str | None, workers: int | None, address: str | None,
-                retries: int | None) -> dict[str, object]:
-    """The sweep flags as ``resolve()`` flags (``None``: not given)."""
-    return {"sweep.executor": executor, "sweep.workers": workers, "sweep.address": address,
-            "sweep.retries": retries}
+#: The sweep section's flags by their parameter name (each sets ``sweep.<name>``).
+SWEEP_OPTIONS = {"executor": ExecutorOpt, "workers": WorkersOpt, "address": AddressOpt,
+                 "retries": RetriesOpt}
