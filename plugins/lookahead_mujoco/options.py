@@ -41,6 +41,10 @@ class MuJoCoOptions(HandOptions):
         1.0, gt=0, description="Ratio of frictional to normal constraint impedance (>1 "
         "reduces slip with the elliptic cone).",
     )
+    noslip_iterations: int = Field(
+        0, ge=0, le=100, description="Iterations of MuJoCo's no-slip post-solver (0: off); it "
+        "removes the soft contacts' creep at some cost.",
+    )
     armature: float = Field(
         1e-4, ge=0, description="Rotor inertia (kg m^2) added to every hand joint. The "
         "distal phalanges weigh ~1e-6 kg m^2: without armature the servos diverge at "

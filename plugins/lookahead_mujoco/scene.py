@@ -133,6 +133,7 @@ def build_model(options: MuJoCoOptions) -> Scene:
     opt.iterations = o.solver_iterations
     opt.cone = _CONES[o.cone]
     opt.impratio = o.impratio
+    opt.noslip_iterations = o.noslip_iterations
     opt.gravity = [0.0, 0.0, rh8d.GRAVITY]
     under = o.actuation == "under"
     tendon_joints = {n for t in TENDONS for n in t} if under else set()
