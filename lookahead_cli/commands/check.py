@@ -1,6 +1,5 @@
-"""``lookahead check``: the flags of :mod:`lookahead_cli.plugin_check` (simulators) and
-:mod:`lookahead_cli.plugin_check_models` (dynamics models, policies, planners), and
-their report.
+"""``lookahead check``: the flags of :mod:`lookahead_cli.plugin_check` (simulators,
+dynamics models, policies, planners) and their report.
 
 One line on stderr per failed check (naming the check and the plugin with its
 distribution) and exit code 2; a table when every check passes (or is skipped, with the
@@ -20,14 +19,16 @@ from rich.markup import escape
 from rich.table import Table
 
 from ..console import err_console, out_console
-from ..plugin_check import CheckReport, CheckSimConfig, check_sim_layers
-from ..plugin_check_models import (
+from ..plugin_check import (
     CheckDynamicsConfig,
     CheckPlannerConfig,
     CheckPolicyConfig,
+    CheckReport,
+    CheckSimConfig,
     check_dynamics_layers,
     check_planner_layers,
     check_policy_layers,
+    check_sim_layers,
 )
 from .common import ConfigOpt, DebugOpt, JsonOpt, SetOpt, session_from
 from .options import field_option
