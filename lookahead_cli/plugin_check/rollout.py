@@ -14,11 +14,12 @@ from .settings import SimCheckOptions
 
 #: Checks after the environment is built, in order (skipped when it cannot be).
 LATER = ("reset", "observe", "step_shapes", "finite", "reward", "success", "terminated",
-          "truncated", "final_state", "goal_changes", "episode_stats", "determinism",
-          "dataset")
+         "truncated", "final_state", "goal_changes", "episode_stats", "determinism",
+         "dataset")
 
 
 def skip_rest(report: CheckReport, why: str) -> None:
+    """Record every check of :data:`LATER` not yet run as skipped, ``why``."""
     done = {r.name for r in report.results}
     for name in LATER:
         if name not in done:
