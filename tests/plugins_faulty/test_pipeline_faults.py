@@ -215,3 +215,18 @@ def test_a_fault_in_a_policy_plugins_training_code(faulty, tmp_path):
                            "ZeroDivisionError: division by zero")
     m = manifest(out)
     assert m["status"] == "failed" and m["failure"]["exception"] == "PluginError"
+
+
+def test_benchmark_cost_refuses_a_mismatched_layout_before_any_cell(honest_runs):
+    root, policy, _data, model = honest_runs
+    renamed_policy = train(root, "renamed", "policy-renamed")
+    out = root / "cost"
+    result = run("benchmark", "cost", "--policy-run", str(renamed_policy), "--dynamics-run",
+                 str(model), "--horizon", "1", "--trajectories", "8", "--elites", "1",
+                 "--episodes", "1", "--num-envs", "1", "--run-dir", str(out),
+                 "--device", "cpu")
+    assert result.exit_code == 2, result.output
+    (line,) = errors(result)
+    assert line.startswith(f"error: layout of dynamics run {model} differs from the "
+                           "layout of simulator 'renamed'")
+    assert not (out / "cells").exists()
