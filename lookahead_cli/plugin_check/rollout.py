@@ -133,6 +133,10 @@ class Rollout:
               res: StepResult) -> bool:
         task, n, f = self.task, self.n, self.first
         S, G = task.layout.size, task.goal_size
+        if not isinstance(res, StepResult):
+            f["step_shapes"].fail(f"step {t}: step() returned {type(res).__name__}, not a "
+                                  "StepResult")
+            return False
         info = res.info if isinstance(res.info, dict) else {}
         problems = (_shape_problems("state", res.state, (n, S), np.float32)
                     + _shape_problems("goal", res.goal, (n, G), np.float32)
