@@ -64,6 +64,12 @@ class MuJoCoSimulator(SimulatorPlugin):
 
         return InHandEnv(MuJoCoBuilder(coerce_options(options)), render_mode=render_mode)
 
+    def make_oracle(self, options: BaseModel) -> Any:
+        """The simulator as a transition function (:class:`~.oracle.MuJoCoOracle`)."""
+        from .oracle import MuJoCoOracle
+
+        return MuJoCoOracle(coerce_options(options))
+
     def raw_steps_per_s(self, options: BaseModel, num_envs: int, actions: Any,
                         clock: Any = None) -> float:
         """Control steps per second of a plain MuJoCo loop on the same model and calls
