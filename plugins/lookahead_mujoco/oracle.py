@@ -3,9 +3,9 @@
 Each row gets its own ``MjData``, reset from scratch (``mj_resetData``: no warm start or
 contact carried over) and set from the state alone: joint positions and velocities, the
 object's pose and linear velocity (and angular velocity when the state holds it, else
-zero), the servos' setpoints where the servo equation puts them for the state's joint velocities. Then the action's controls and one
-control step for all rows together (``MuJoCoPhysics.step``), and the states read back
-with ``prev_action`` set to the action. What the state leaves out (the object's angular
+zero), the servos' setpoints where the servo equation puts them for the state's joint
+velocities. Then the action's controls and one control step for all rows together
+(``MuJoCoPhysics.step``), and the states read back with ``prev_action`` set to the action. What the state leaves out (the object's angular
 velocity in the paper's state, the servos' setpoint lag, the solver's warm start) is where
 the oracle differs from the environment it mimics.
 """
