@@ -5,9 +5,10 @@ contact carried over) and set from the state alone: joint positions and velociti
 object's pose and linear velocity (and angular velocity when the state holds it, else
 zero), the servos' setpoints where the servo equation puts them for the state's joint
 velocities. Then the action's controls and one control step for all rows together
-(``MuJoCoPhysics.step``), and the states read back with ``prev_action`` set to the action. What the state leaves out (the object's angular
-velocity in the paper's state, the servos' setpoint lag, the solver's warm start) is where
-the oracle differs from the environment it mimics.
+(``MuJoCoPhysics.step``), and the states read back with ``prev_action`` set to the
+action. What the state leaves out (the object's angular velocity in the paper's state,
+the servos' true setpoints, the solver's warm start) is where the oracle differs from
+the environment it mimics.
 """
 
 from __future__ import annotations
