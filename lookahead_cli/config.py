@@ -307,21 +307,6 @@ def lay_sim_over(trained: SimulatorChoice | None, user: SimOverride) -> SimOverr
     return SimOverride(name=name, options=deep_merge(base, user.options))
 
 
-def inherit_gamma(planner: PlannerChoice, trained: PolicyChoice) -> PlannerChoice:
-    """The planner choice with the policy's discount when the user set none.
-
-    The value function was trained with the policy's ``gamma``: the planner bootstraps
-    with it too, for planners that have the option. The one place gamma is inherited.
-    """
-    trained_gamma = trained.options.get("gamma")
-    if planner.options.get("gamma") is not None or trained_gamma is None:
-        return planner
-    fields = registry.load(planner.kind, planner.name).Options.model_fields
-    if "gamma" not in fields:
-        return planner
-    return PlannerChoice(name=planner.name, options={**planner.options, "gamma": trained_gamma})
-
-
 def dump_yaml(cfg: BaseModel) -> str:
     """The resolved config as YAML (the form saved in every run directory)."""
     return yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)

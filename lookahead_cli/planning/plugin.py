@@ -79,7 +79,9 @@ def check_compatible(task: Task, policy: Policy, dynamics: DynamicsModel) -> Non
 
 def resolve_gamma(options: LookaheadOptions, policy: Policy) -> float:
     """The discount: the option, else the policy's own (a
-    :class:`~lookahead_cli.contracts.Discounted` policy), else :data:`PPO_GAMMA`."""
+    :class:`~lookahead_cli.contracts.Discounted` policy: the value function was trained
+    with it), else :data:`PPO_GAMMA`. The one place a planner's discount is resolved;
+    reports give the value used (``gamma_used``)."""
     if options.gamma is not None:
         return float(options.gamma)
     if isinstance(policy, Discounted):

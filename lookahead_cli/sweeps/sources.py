@@ -25,7 +25,6 @@ from ..config import (
     PluginChoice,
     SimOverride,
     SimulatorChoice,
-    inherit_gamma,
     lay_sim_over,
     validate_options,
 )
@@ -196,8 +195,9 @@ class Sources:
         return choice.model_dump(mode="json")
 
     def planner_choice(self, policy: PolicyRun, **overrides: Any) -> dict[str, Any]:
-        """The full planner choice (the policy's gamma unless one is set)."""
-        base = inherit_gamma(self.cfg.planner, policy.policy_choice)
+        """The full planner choice (a planner without a gamma takes the policy's when it
+        is built: :func:`lookahead_cli.planning.plugin.resolve_gamma`)."""
+        base = self.cfg.planner
         choice = PlannerChoice(name=base.name, options={**base.options, **overrides})
         resolve_choice(choice, "planner")
         return choice.model_dump(mode="json")

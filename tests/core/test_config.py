@@ -128,14 +128,3 @@ def test_the_users_simulator_settings_lie_over_the_trained_runs():
     # without a trained run: the default simulator
     alone = lay_sim_over(None, SimOverride(options={"object": "cube"}))
     assert alone.name == SimulatorChoice().name and alone.options == {"object": "cube"}
-
-
-def test_the_planner_inherits_the_policys_discount_unless_one_is_set():
-    from lookahead_cli.config import PlannerChoice, PolicyChoice, inherit_gamma
-
-    policy = PolicyChoice(name="ppo", options={"gamma": 0.95})
-    inherited = inherit_gamma(PlannerChoice(options={"horizon": 3}), policy)
-    assert inherited.options == {"horizon": 3, "gamma": 0.95}
-    mine = PlannerChoice(options={"gamma": 0.5})
-    assert inherit_gamma(mine, policy).options == {"gamma": 0.5}
-    assert inherit_gamma(PlannerChoice(), PolicyChoice(name="ppo")).options == {}
