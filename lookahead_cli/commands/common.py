@@ -102,24 +102,25 @@ DynamicsOpt = field_option(_Plugins, "dynamics.name", "--dynamics")
 PlannerOpt = field_option(_Plugins, "planner.name", "--planner")
 ObjectOpt = Annotated[
     Optional[str],
-    typer.Option("--object", help="Object: cube, egg or parallelepiped (sets "
-                 "sim.options.object) (default: the policy run's, else the simulator's).",
-                 show_default=False),
+    typer.Option("--object", help="Object, for simulators that have one (pybullet, "
+                 "mujoco: cube, egg or parallelepiped); sets sim.options.object (default: "
+                 "the policy run's, else the simulator's).", show_default=False),
 ]
 ActuationOpt = Annotated[
     Optional[str],
-    typer.Option("--actuation", help="full or under (sets sim.options.actuation) "
-                 "(default: the policy run's, else the simulator's).", show_default=False),
+    typer.Option("--actuation", help="Actuation, for simulators that have one (pybullet, "
+                 "mujoco: full or under); sets sim.options.actuation (default: the policy "
+                 "run's, else the simulator's).", show_default=False),
 ]
 DensityOpt = Annotated[
     Optional[float],
-    typer.Option("--density", help="Object density multiplier (sets sim.options.density).",
-                 show_default=False),
+    typer.Option("--density", help="Object density multiplier, for simulators with "
+                 "objects (sets sim.options.density).", show_default=False),
 ]
 SizeOpt = Annotated[
     Optional[float],
-    typer.Option("--size", help="Object size multiplier (sets sim.options.size).",
-                 show_default=False),
+    typer.Option("--size", help="Object size multiplier, for simulators with objects "
+                 "(sets sim.options.size).", show_default=False),
 ]
 PolicyRunOpt = Annotated[
     Optional[Path],

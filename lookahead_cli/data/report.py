@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from .model_errors import UNITS
+from .schema import sim_summary
 
 #: Paper rows: (actuation, object) -> RMSE train, RMSE test, MAE joint pos (rad),
 #: joint vel (rad/s), object pos (m), orientation (unit not given), object vel (m/s).
@@ -76,8 +77,8 @@ def markdown(report: dict[str, Any]) -> str:
         f"# fit-dynamics: `{report['dynamics']}` on `{d['path']}`",
         "",
         f"Dataset: {d['num_transitions']} transitions, {d['num_episodes']} episodes; "
-        f"simulator {d.get('simulator', '?')}, object {d.get('object', '?')}, actuation "
-        f"{d.get('actuation', '?')}; policy {d.get('policy', '?')}. Split by episode "
+        f"simulator {sim_summary(d.get('simulator', '?'), d)}; policy "
+        f"{d.get('policy', '?')}. Split by episode "
         f"(seed {split['seed']}): train {split['train_transitions']}, val "
         f"{split['val_transitions']}, test {split['test_transitions']} transitions.",
         "",

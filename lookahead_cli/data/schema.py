@@ -69,6 +69,14 @@ REQUIRED_ATTRS = (
 SIM_OPTION_ATTRS = ("object", "actuation", "density", "size")
 
 
+def sim_summary(simulator: Any, options: dict[str, Any]) -> str:
+    """``pybullet (object cube, actuation full, density 1, size 1)``: the simulator and
+    those of :data:`SIM_OPTION_ATTRS` it has (a simulator without them: its name only),
+    for reports."""
+    known = [f"{k} {options[k]}" for k in SIM_OPTION_ATTRS if options.get(k) is not None]
+    return f"{simulator} ({', '.join(known)})" if known else str(simulator)
+
+
 def encode_attrs(attrs: dict[str, Any]) -> dict[str, Any]:
     """Attributes as HDF5 can store them: scalars stay, the rest becomes JSON text.
 

@@ -29,6 +29,7 @@ from ..console import err_console
 from ..data.collector import UNIFORM, ShardJob, check_policy, run_shard, worker_main
 from ..data.merge import merge_datasets
 from ..data.reader import TransitionDataset
+from ..data.schema import sim_summary
 from ..errors import PluginError, RemoteTraceback, UserError
 from .base import EXIT_INTERRUPTED, Layers, StageReport, finish_run, open_run
 from .fit import check_run_dir
@@ -275,12 +276,9 @@ def _markdown(r: dict[str, Any]) -> str:
                   f"    lookahead collect {shards} --out FILE", ""]
     else:
         lines += [f"Dataset: `{r['dataset']}` ({r['size_bytes'] / 2**20:.1f} MiB)", ""]
-    opts = r["sim_options"]
     lines += [
-        f"Simulator {r['simulator']} (object {opts.get('object', '–')}, actuation "
-        f"{opts.get('actuation', '–')}, density {opts.get('density', '–')}, size "
-        f"{opts.get('size', '–')}); policy: {r['policy']} {r['policy_run']}; action noise "
-        f"{r['noise']}.",
+        f"Simulator {sim_summary(r['simulator'], r['sim_options'])}; policy: {r['policy']} "
+        f"{r['policy_run']}; action noise {r['noise']}.",
         "",
         "| episodes (finished) | mean return | mean length | mean successes | workers x envs "
         "| transitions/s |",

@@ -198,7 +198,9 @@ def report(cplan: CostPlan, outcome: SweepOutcome, run: RunDir, cfg: CostConfig,
     rows = cost_rows(cplan, outcome)
     atomic_write_text(run.file("results.csv"), cost_csv(rows))
     objects = sources.objects
-    title = f"PPO-MPC cost on {', '.join(map(str, objects))} ({sources.actuation})"
+    where = ", ".join(str(o) for o in objects if o is not None) or sources.sim_name
+    title = f"PPO-MPC cost on {where}" + (f" ({sources.actuation})" if sources.actuation
+                                          else "")
     plot_pareto(rows, run.file("cost.png"), title=title)
     summary = outcome.summary(len(cplan.cells))
     settings = {"objects": objects, "actuation": sources.actuation, "grid": {

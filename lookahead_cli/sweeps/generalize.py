@@ -151,8 +151,10 @@ def _title(gplan: GeneralizePlan, obj: str | None, actuation: str | None) -> str
     if gplan.swept == "object":
         trained = sorted({str(p) for p in gplan.policy_objects if p is not None})
         policy = f"policy trained on {', '.join(trained)}" if trained else "policy"
-        return f"{policy}, guided by each object's model ({actuation})"
-    return f"{gplan.swept} multipliers on the {obj} ({actuation})"
+        return f"{policy}, guided by each object's model" + (f" ({actuation})"
+                                                             if actuation else "")
+    return f"{gplan.swept} multipliers on the {obj}" + (f" ({actuation})" if actuation
+                                                        else "")
 
 
 def _settings_line(settings: dict[str, Any], first: dict[str, Any]) -> str:
