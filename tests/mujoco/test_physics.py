@@ -1,5 +1,6 @@
-"""Physics sanity in MuJoCo (the suite PyBullet passes): resting, sliding off a tilted palm,
-reaching joint targets, bounded speeds under random actions."""
+"""Physics sanity in MuJoCo: reaching joint targets, the speed limit, bounded speeds under
+random actions (resting and sliding off a tilted palm: tests/sim/test_physics.py, run on
+both backends)."""
 
 from __future__ import annotations
 
@@ -8,69 +9,6 @@ import numpy as np
 from .conftest import make_batch
 
 STEPS_PER_S = 60
-
-
-def _hold_action(batch) -> np.ndarray:
-    """The action whose targets are the current (reset) joint positions."""
-    return batch.state[0, batch.prev].copy()
-
-
-def test_object_rests_on_a_level_palm_for_two_seconds() -> None:
-    batch = make_batch(reset_joint_noise=0.0, reset_position_noise=0.0,
-                       task={"goal_mode": "vertical"})
-    batch.reset(seed=1)
-    hold = _hold_action(batch)
-    sl = batch.task.layout.slices()
-    for _ in range(20):  # let the 5 mm drop settle
-        out = batch.step(hold[None])
-    start = out["state"][0, sl["object_pos"]].copy()
-    for _ in range(2 * STEPS_PER_S):
-        out = batch.step(hold[None])
-        assert not out["terminated"][0]
-    end = out["state"][0, sl["object_pos"]]
-    assert np.linalg.norm(end - start) < 0.002
-    assert abs(end[2] - batch.spawn[2]) < 0.002  # lying on the palm, centred height
-    assert np.linalg.norm(out["state"][0, sl["object_linvel"]]) < 0.01
-    batch.close()
-
-
-def test_object_slides_off_a_palm_tilted_past_the_friction_angle_and_resets() -> None:
-    # wrist flexion -45 deg (fingertips down) > atan(friction 0.8) = 38.7 deg
-    batch = make_batch(reset_joint_noise=0.0, reset_position_noise=0.0,
-                       task={"goal_mode": "vertical", "max_episode_steps": 600})
-    batch.reset(seed=2)
-    tilt = _hold_action(batch)
-    tilt[0] = -1.0
-    sl = batch.task.layout.slices()
-    ended_at = None
-    for step in range(3 * STEPS_PER_S):
-        out = batch.step(tilt[None])
-        if out["terminated"][0]:
-            ended_at = step
-            break
-    assert ended_at is not None, "the object did not fall off the tilted palm"
-    final = out["final_state"][0]
-    assert np.linalg.norm(final[sl["object_pos"]] - batch.spawn) >= \
-        batch.options.task.fall_distance
-    assert final[sl["object_pos"]][0] > 0.05  # it left over the fingertips (+x)
-    # the episode restarted in the same step: object back near the spawn, level wrist
-    new = out["state"][0]
-    assert np.linalg.norm(new[sl["object_pos"]][:2] - batch.spawn[:2]) < 1e-3
-    assert abs(new[sl["joint_pos"]][0]) < 1e-3
-    assert out["episode_length"][0] == ended_at + 1
-    batch.close()
-
-
-def test_object_stays_at_a_tilt_below_the_friction_angle() -> None:
-    batch = make_batch(reset_joint_noise=0.0, reset_position_noise=0.0,
-                       task={"goal_mode": "vertical"})
-    batch.reset(seed=2)
-    tilt = _hold_action(batch)
-    tilt[0] = -0.5  # 22.5 deg < 38.7 deg
-    for _ in range(2 * STEPS_PER_S):
-        out = batch.step(tilt[None])
-        assert not out["terminated"][0]
-    batch.close()
 
 
 def test_free_joints_reach_their_targets_within_half_a_second() -> None:

@@ -1,9 +1,13 @@
-"""Physics sanity: resting, sliding off a tilted palm, reaching joint targets."""
+"""Physics sanity: resting, sliding off a tilted palm (both backends), reaching joint
+targets."""
 
 from __future__ import annotations
 
 import numpy as np
 import pybullet as pb
+import pytest
+
+from tests.fakes.hands import BACKENDS, make_hand_batch
 
 from .conftest import make_batch
 
@@ -15,8 +19,9 @@ def _hold_action(batch) -> np.ndarray:
     return batch.state[0, batch.prev].copy()
 
 
-def test_object_rests_on_a_level_palm_for_two_seconds() -> None:
-    batch = make_batch(reset_joint_noise=0.0, reset_position_noise=0.0,
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_object_rests_on_a_level_palm_for_two_seconds(backend: str) -> None:
+    batch = make_hand_batch(backend, reset_joint_noise=0.0, reset_position_noise=0.0,
                        task={"goal_mode": "vertical"})
     batch.reset(seed=1)
     hold = _hold_action(batch)
@@ -34,9 +39,10 @@ def test_object_rests_on_a_level_palm_for_two_seconds() -> None:
     batch.close()
 
 
-def test_object_slides_off_a_palm_tilted_past_the_friction_angle_and_resets() -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_object_slides_off_a_palm_tilted_past_the_friction_angle_and_resets(backend: str) -> None:
     # wrist flexion -45 deg (fingertips down) > atan(friction 0.8) = 38.7 deg
-    batch = make_batch(reset_joint_noise=0.0, reset_position_noise=0.0,
+    batch = make_hand_batch(backend, reset_joint_noise=0.0, reset_position_noise=0.0,
                        task={"goal_mode": "vertical", "max_episode_steps": 600})
     batch.reset(seed=2)
     tilt = _hold_action(batch)
@@ -61,8 +67,9 @@ def test_object_slides_off_a_palm_tilted_past_the_friction_angle_and_resets() ->
     batch.close()
 
 
-def test_object_stays_at_a_tilt_below_the_friction_angle() -> None:
-    batch = make_batch(reset_joint_noise=0.0, reset_position_noise=0.0,
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_object_stays_at_a_tilt_below_the_friction_angle(backend: str) -> None:
+    batch = make_hand_batch(backend, reset_joint_noise=0.0, reset_position_noise=0.0,
                        task={"goal_mode": "vertical"})
     batch.reset(seed=2)
     tilt = _hold_action(batch)
