@@ -15,23 +15,10 @@ from typer.testing import CliRunner
 from lookahead_cli.cli import app
 from lookahead_cli.contracts import TransitionOracle
 from lookahead_cli.errors import UserError
+from tests.fakes.hands import real_transitions
 
 runner = CliRunner()
 SIM = PyBulletSimulator()
-
-
-def _real_transitions(steps: int = 30, seed: int = 0):
-    env = SIM.make_env(PyBulletOptions(), 2, seed=seed)
-    rng = np.random.default_rng(seed)
-    state, _ = env.reset(seed)
-    rows = []
-    for _ in range(steps):
-        action = rng.uniform(-1, 1, (2, env.task.action_size)).astype(np.float32)
-        res = env.step(action)
-        rows.append((state.copy(), action, res.info["final_state"].copy()))
-        state = res.state
-    env.close()
-    return [np.concatenate(x) for x in zip(*rows)]
 
 
 def test_pybullet_offers_the_oracle_capability() -> None:
@@ -39,7 +26,7 @@ def test_pybullet_offers_the_oracle_capability() -> None:
 
 
 def test_oracle_predicts_real_transitions_far_better_than_no_change() -> None:
-    state, action, nxt = _real_transitions()
+    state, action, nxt = real_transitions(SIM, PyBulletOptions())
     oracle = SIM.make_oracle(PyBulletOptions())
     pred = oracle.next_states(state, action)
     oracle.close()
@@ -54,7 +41,7 @@ def test_oracle_predicts_real_transitions_far_better_than_no_change() -> None:
 
 
 def test_oracle_rows_are_independent_of_their_order() -> None:
-    state, action, _ = _real_transitions(steps=6)
+    state, action, _ = real_transitions(SIM, PyBulletOptions(), steps=6)
     oracle = SIM.make_oracle(PyBulletOptions())
     forward = oracle.next_states(state, action)
     backward = oracle.next_states(state[::-1].copy(), action[::-1].copy())[::-1]
@@ -65,7 +52,7 @@ def test_oracle_rows_are_independent_of_their_order() -> None:
 def test_model_round_trip_and_torch_interface(tmp_path) -> None:
     layout = SIM.make_task(PyBulletOptions()).layout
     model = OracleModel(layout, 17, "pybullet", {})
-    state, action, _ = _real_transitions(steps=2)
+    state, action, _ = real_transitions(SIM, PyBulletOptions(), steps=2)
     pred = model.predict(torch.from_numpy(state), torch.from_numpy(action))
     assert pred.shape == state.shape and pred.dtype == torch.float32
     model.save(tmp_path / "m")

@@ -36,3 +36,20 @@ def make_hand_batch(backend: str, autoreset: bool = True, env_ids=(0,), **option
     else:
         raise ValueError(f"unknown backend {backend!r}")
     return EnvBatch(opts, builder(len(env_ids)), list(env_ids), autoreset=autoreset)
+
+
+def real_transitions(sim, options, steps: int = 30, seed: int = 0):
+    """``(state, action, next_state)`` of random-action steps of 2 copies of ``sim``."""
+    import numpy as np
+
+    env = sim.make_env(options, 2, seed=seed)
+    rng = np.random.default_rng(seed)
+    state, _ = env.reset(seed)
+    rows = []
+    for _ in range(steps):
+        action = rng.uniform(-1, 1, (2, env.task.action_size)).astype(np.float32)
+        res = env.step(action)
+        rows.append((state.copy(), action, res.info["final_state"].copy()))
+        state = res.state
+    env.close()
+    return [np.concatenate(x) for x in zip(*rows)]

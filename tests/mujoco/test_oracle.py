@@ -7,22 +7,9 @@ from lookahead_mujoco.options import MuJoCoOptions
 from lookahead_mujoco.plugin import MuJoCoSimulator
 
 from lookahead_cli.contracts import TransitionOracle
+from tests.fakes.hands import real_transitions
 
 SIM = MuJoCoSimulator()
-
-
-def _real_transitions(options: MuJoCoOptions, steps: int = 30, seed: int = 0):
-    env = SIM.make_env(options, 2, seed=seed)
-    rng = np.random.default_rng(seed)
-    state, _ = env.reset(seed)
-    rows = []
-    for _ in range(steps):
-        action = rng.uniform(-1, 1, (2, env.task.action_size)).astype(np.float32)
-        res = env.step(action)
-        rows.append((state.copy(), action, res.info["final_state"].copy()))
-        state = res.state
-    env.close()
-    return [np.concatenate(x) for x in zip(*rows)]
 
 
 def test_mujoco_offers_the_oracle_capability() -> None:
@@ -32,7 +19,7 @@ def test_mujoco_offers_the_oracle_capability() -> None:
 def test_oracle_predicts_real_transitions_far_better_than_no_change() -> None:
     for options in (MuJoCoOptions(), MuJoCoOptions(actuation="under",
                                                    task={"include_angular_velocity": True})):
-        state, action, nxt = _real_transitions(options)
+        state, action, nxt = real_transitions(SIM, options)
         oracle = SIM.make_oracle(options)
         pred = oracle.next_states(state, action)
         oracle.close()
@@ -44,7 +31,7 @@ def test_oracle_predicts_real_transitions_far_better_than_no_change() -> None:
 
 
 def test_oracle_rows_are_independent_of_their_order_and_batch() -> None:
-    state, action, _ = _real_transitions(MuJoCoOptions(), steps=6)
+    state, action, _ = real_transitions(SIM, MuJoCoOptions(), steps=6)
     oracle = SIM.make_oracle(MuJoCoOptions())
     forward = oracle.next_states(state, action)
     backward = oracle.next_states(state[::-1].copy(), action[::-1].copy())[::-1]
