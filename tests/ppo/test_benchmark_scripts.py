@@ -36,3 +36,9 @@ def test_worker_wakeup_reports_every_row():
     report = json.loads(out.stdout)
     rows = {(r["worker_spin_ms"], r["between_steps"], r["actions"]) for r in report["rows"]}
     assert len(rows) == 8 and all(r["step_samples_per_s"] > 0 for r in report["rows"])
+
+
+def test_oracle_speed_times_both_backends():
+    *_, report = _run("oracle_speed.py", "--rows", "8")
+    assert set(report) == {"pybullet", "mujoco"}
+    assert all(r["ms_per_row"] > 0 for r in report.values())
