@@ -192,14 +192,14 @@ def learn_benchmark(layers: Layers, run_dir: Path | None = None) -> StageReport:
     rows: list[dict[str, Any]] = []
     try:
         for i, (ev, step, path) in enumerate(plan):
-            cache = ev.cached(path.name)
-            if cache.exists():
-                rows.append(json.loads(cache.read_text()))
+            cached = _read_cache(ev.cached(path.name))
+            if cached is not None:
+                rows.append(cached)
                 continue
             err_console.print(f"[{i + 1}/{len(plan)}] {ev.path.name} {path.name}",
                               highlight=False)
             row = _evaluate_checkpoint(ev, step, path, cfg, device)
-            runs.atomic_write_json(cache, row)
+            runs.atomic_write_json(ev.cached(path.name), row)
             rows.append(row)
     except KeyboardInterrupt:
         run.write_manifest("interrupted")
@@ -209,6 +209,15 @@ def learn_benchmark(layers: Layers, run_dir: Path | None = None) -> StageReport:
     data = {"rows": rows, "plot": str(plot) if plot else None,
             "best": _best(rows)}
     return finish_run(run, data, _markdown(rows, cfg))
+
+
+def _read_cache(path: Path) -> dict[str, Any] | None:
+    """A checkpoint's cached result, or ``None`` (missing or unreadable: evaluate again)."""
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return row if isinstance(row, dict) and "task" in row else None
 
 
 def _best(rows: list[dict[str, Any]]) -> dict[str, Any]:

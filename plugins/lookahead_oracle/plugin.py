@@ -142,8 +142,9 @@ class OracleDynamics(DynamicsPlugin):
         path = Path(directory) / META
         try:
             meta = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise UserError(f"{path}: not an oracle model ({exc})") from exc
-        layout = StateLayout(tuple((str(n), int(k)) for n, k in meta["layout"]))
-        return OracleModel(layout, int(meta["action_size"]), meta["simulator"],
-                           meta["sim_options"])
+            layout = StateLayout(tuple((str(n), int(k)) for n, k in meta["layout"]))
+            return OracleModel(layout, int(meta["action_size"]), meta["simulator"],
+                               meta["sim_options"])
+        except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise UserError(f"{path}: not an oracle model ({type(exc).__name__}: "
+                            f"{exc})") from exc

@@ -96,3 +96,10 @@ def test_fit_dynamics_and_plan_eval_with_the_oracle(tmp_path) -> None:
     rows = json.loads(result.stdout)["rows"]
     assert [r["method"] for r in rows] == ["ppo", "ppo-mpc"]
     assert all(r["episode_length"] == 5 for r in rows)
+
+
+@pytest.mark.parametrize("text", ["{not json", '{"layout": [["a", 2]]}'])
+def test_a_corrupt_oracle_model_is_a_one_line_error(tmp_path, text) -> None:
+    (tmp_path / "oracle.json").write_text(text)
+    with pytest.raises(UserError, match="not an oracle model"):
+        OracleDynamics().load(tmp_path, torch.device("cpu"))

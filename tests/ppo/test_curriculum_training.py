@@ -92,6 +92,13 @@ def test_benchmark_learn_evaluates_each_checkpoint_on_task_and_curriculum_goals(
     assert len(list((run / "learn").glob("*.json"))) == 3
     again = runner.invoke(app, [*args, "--budget", "64", "--run-dir", str(tmp_path / "b3")])
     assert json.loads(again.stdout)["rows"] == json.loads(result.stdout)["rows"]
+    # a corrupt cached result (an interrupted write by an older version) is evaluated again
+    broken = sorted((run / "learn").glob("*.json"))[0]
+    broken.write_text("{not json")
+    healed = runner.invoke(app, [*args, "--budget", "64", "--run-dir", str(tmp_path / "b4")])
+    assert healed.exit_code == 0, healed.output
+    assert json.loads(healed.stdout)["rows"] == json.loads(result.stdout)["rows"]
+    assert json.loads(broken.read_text())["task"]
 
 
 def test_benchmark_learn_refuses_a_directory_without_checkpoints(tmp_path):
