@@ -38,3 +38,33 @@ def test_the_boundary_overhead_benchmark_prints_its_rows():
     rows = json.loads(out.stdout)["rows"]
     assert set(rows) == {"step", "act", "predict"}
     assert all(r["direct_us"] > 0 and r["wrapped_us"] > 0 for r in rows.values())
+
+
+def test_check_sim_pybullet_sees_successes_falls_and_time_outs(tmp_path):
+    """Under random actions the hand reaches no goal and drops nothing within a check's
+    rollout at the task's own settings; loose ones (a goal within 3 rad, a fall at 2 cm,
+    20-step episodes) make every kind of episode end happen, so that the reward, success,
+    terminated, truncated and final_state checks see each."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from lookahead_cli.cli import app
+
+    if not any(e.name == "pybullet" for e in registry.list_plugins("simulator")):
+        pytest.skip("pybullet is not installed")
+    result = CliRunner().invoke(app, [
+        "check", "sim", "pybullet", "--num-envs", "4", "--steps", "50", "--json",
+        "--set", "sim.options.task.success_tolerance=3.0",
+        "--set", "sim.options.task.fall_distance=0.02",
+        "--set", "sim.options.task.max_episode_steps=20"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    cover = report["coverage"]
+    assert cover["successes"] > 0 and cover["terminated"] > 0 and cover["truncated"] > 0, \
+        cover
+    statuses = {c["name"]: c["status"] for c in report["checks"]}
+    assert report["ok"] and set(statuses.values()) == {"pass"}, statuses
+    for name in ("reward", "success", "terminated", "truncated", "final_state",
+                 "goal_changes", "episode_stats", "determinism"):
+        assert statuses[name] == "pass", name
