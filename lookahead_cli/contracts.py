@@ -324,7 +324,19 @@ class PluginFactory(abc.ABC):
 
 
 class SimulatorPlugin(PluginFactory):
-    """Builds vectorized environments (and their task) from options."""
+    """Builds vectorized environments (and their task) from options.
+
+    Attributes:
+        shortcuts: fields of :attr:`Options` that get a flag of their own on the commands
+            that take a simulator: ``("object",)`` gives ``--object``, which sets
+            ``sim.options.object`` (``friction_scale`` gives ``--friction-scale``), its help
+            the field's description. Each is a top-level field of type ``str``, ``int``,
+            ``float``, ``bool`` or a ``Literal``. The commands read it from the class an
+            entry point names, without building the factory (:func:`lookahead_cli.registry.
+            shortcuts`), so that module should import no engine.
+    """
+
+    shortcuts: ClassVar[tuple[str, ...]] = ()
 
     @abc.abstractmethod
     def make_task(self, options: BaseModel) -> Task:

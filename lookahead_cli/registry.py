@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import functools
 import sys
+import types
+import typing
 from dataclasses import dataclass
 from importlib import metadata
+from typing import Any
 
 from .contracts import API_VERSION, GROUPS, PluginFactory
 from .errors import UserError
@@ -171,3 +174,120 @@ def describe(entry: PluginEntry) -> tuple[str, str]:
     except UserError as exc:
         return "", f"error: {exc}"
     return factory.summary or "", "ok"
+
+
+# --------------------------------------------------------------------------- shortcuts
+
+
+@dataclass(frozen=True)
+class Shortcut:
+    """A flag of the commands that sets one simulator option, as the installed simulators
+    that declare it (:attr:`~lookahead_cli.contracts.SimulatorPlugin.shortcuts`) describe it.
+
+    Attributes:
+        name: the option's field name (``object``), which is also the flag's
+            (``--object``; an underscore becomes a dash).
+        kind: the flag's type: ``str``, ``int``, ``float`` or ``bool`` (``str`` where two
+            simulators type the field differently; the selected one validates).
+        help: the field's description (of the first simulator, by name, that declares it).
+        simulators: the simulators that declare it, by name.
+    """
+
+    name: str
+    kind: type
+    help: str
+    simulators: tuple[str, ...]
+
+    @property
+    def flag(self) -> str:
+        return "--" + self.name.replace("_", "-")
+
+    @property
+    def path(self) -> str:
+        """The config path the flag sets."""
+        return f"sim.options.{self.name}"
+
+
+def shortcuts() -> list[Shortcut]:
+    """The shortcut flags of the installed simulators, the union by name.
+
+    Imports each simulator's entry-point module (not its engine) to read its factory
+    class; a plugin that fails to import, or that declares a shortcut
+    :func:`shortcut_problems` refuses, adds none (``lookahead check sim NAME`` says why).
+    """
+    return list(_shortcuts_cached(tuple(sys.path)))
+
+
+@functools.lru_cache(maxsize=16)
+def _shortcuts_cached(path: tuple[str, ...]) -> tuple[Shortcut, ...]:
+    from .contracts import SimulatorPlugin
+
+    found: dict[str, list[tuple[str, type, str]]] = {}
+    for entry in _entries("simulator"):
+        if entry.entry_point is None:
+            continue
+        try:
+            obj = entry.entry_point.load()
+        except Exception:  # noqa: BLE001 - its error shows when it is selected
+            continue
+        cls = obj if isinstance(obj, type) else type(obj)
+        if not issubclass(cls, SimulatorPlugin) or shortcut_problems(cls):
+            continue
+        for name in cls.shortcuts:
+            info = cls.Options.model_fields[name]
+            kind = _flag_type(info.annotation)
+            found.setdefault(name, []).append((entry.name, kind, info.description or ""))
+    out = []
+    for name, decls in found.items():
+        kinds = {kind for _, kind, _ in decls}
+        out.append(Shortcut(name, kinds.pop() if len(kinds) == 1 else str, decls[0][2],
+                            tuple(sim for sim, _, _ in decls)))
+    return tuple(out)
+
+
+def shortcut_problems(factory: type) -> list[str]:
+    """What is wrong with a simulator factory's ``shortcuts`` (empty: nothing).
+
+    Each must name a top-level field of its ``Options``, with a description, of a type a
+    flag can take (``str``, ``int``, ``float``, ``bool``, a ``Literal`` of one of them,
+    or one of these or ``None``), once.
+    """
+    from .contracts import SimulatorPlugin
+
+    if not issubclass(factory, SimulatorPlugin):
+        return [f"{factory.__name__} is not a SimulatorPlugin"]
+    declared = factory.shortcuts
+    if not isinstance(declared, tuple) or not all(isinstance(n, str) for n in declared):
+        return [f"shortcuts must be a tuple of field names, got {declared!r}"]
+    fields = factory.Options.model_fields
+    problems = []
+    for name in declared:
+        if not name.isidentifier() or name != name.lower():
+            problems.append(f"shortcut {name!r} is not a lower-case field name")
+        elif name not in fields:
+            problems.append(f"shortcut {name!r} is not a field of "
+                            f"{factory.Options.__name__} ({', '.join(fields)})")
+        elif _flag_type(fields[name].annotation) is None:
+            problems.append(f"shortcut {name!r}: a flag cannot take its type "
+                            f"{fields[name].annotation}")
+        elif not (fields[name].description or "").strip():
+            problems.append(f"shortcut {name!r}: its field has no description (the "
+                            "flag's help)")
+    if len(set(declared)) < len(declared):
+        problems.append(f"shortcuts {declared!r} name a field twice")
+    return problems
+
+
+def _flag_type(annotation: Any) -> type | None:
+    """The flag type of a field's annotation (``None``: not one a flag can take)."""
+    if annotation in (str, int, float, bool):
+        return annotation
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is typing.Literal:
+        kinds = {type(a) for a in args}
+        return kinds.pop() if len(kinds) == 1 and kinds <= {str, int} else None
+    if origin in (typing.Union, types.UnionType):
+        rest = [a for a in args if a is not type(None)]
+        return _flag_type(rest[0]) if len(rest) == 1 else None
+    return None

@@ -32,7 +32,7 @@ from .common import (
     command,
     err_console,
 )
-from .options import field_option, flags
+from .options import FROM_SIMULATOR, field_option, flags
 
 TARGET_ONE_WORKER = 0.9
 TARGET_TWO_WORKERS = 1.8
@@ -57,7 +57,8 @@ StepsOpt = field_option(BenchSimConfig, "steps", "--steps")
 RepeatsOpt = field_option(BenchSimConfig, "repeats", "--repeats")
 
 
-@command("benchmark-sim", plugins=("sim",), common=("config", "set_"))
+@command("benchmark-sim", plugins=("sim",), common=("config", "set_"),
+         shortcuts=FROM_SIMULATOR)
 def sim(
     session: Session,
     envs: EnvsOpt = None,

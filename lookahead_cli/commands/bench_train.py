@@ -28,13 +28,8 @@ from pydantic import Field
 from .. import checks, runs, training
 from ..contracts import TrainingOutcome
 from ..stages.train import TrainPolicyConfig
-from .common import (
-    ObjectOpt,
-    Session,
-    command,
-    err_console,
-)
-from .options import field_option, flags
+from .common import Session, command, err_console
+from .options import FROM_SIMULATOR, field_option, flags
 
 
 class BenchTrainConfig(TrainPolicyConfig):
@@ -66,17 +61,16 @@ StepsOpt = field_option(BenchTrainConfig, "steps", "--steps")
 NumEnvsOpt = field_option(BenchTrainConfig, "num_envs", "--num-envs")
 
 
-@command("benchmark-train", plugins=("sim", "policy"))
+@command("benchmark-train", plugins=("sim", "policy"), shortcuts=FROM_SIMULATOR)
 def train(
     session: Session,
-    object: ObjectOpt = None,
     steps: StepsOpt = None,
     num_envs: NumEnvsOpt = None,
 ) -> None:
     """Samples/s of end-to-end training (after its first iteration) and of the same
     environment with random actions."""
     resolved = session.resolve(BenchTrainConfig, flags=flags({
-        "object": object, "steps": steps, "num_envs": num_envs}))
+        "steps": steps, "num_envs": num_envs}))
     cfg: BenchTrainConfig = resolved.config
     device_t = runs.resolve_device(cfg.device)
     if cfg.torch_threads:

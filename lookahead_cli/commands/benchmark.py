@@ -6,17 +6,12 @@ import typer
 
 from ..stages.sweep import cost as cost_stage
 from ..stages.sweep import resolve_cost
-from ..sweeps.grid import parse_grid, parse_names
+from ..sweeps.cost import CostConfig
+from ..sweeps.grid import parse_grid
 from . import bench_learn, bench_planner, bench_sim, bench_train
-from .common import (
-    ActuationOpt,
-    DynamicsRunOpt,
-    PolicyRunOpt,
-    Session,
-    command,
-)
-from .generalize import EpisodesOpt, NumEnvsOpt, ObjectsOpt
-from .options import as_str, flags
+from .common import DynamicsRunOpt, PolicyRunOpt, Session, command
+from .generalize import OBJECT_GRID, EpisodesOpt, NumEnvsOpt
+from .options import FROM_POLICY_RUN, as_str, flags
 from .sweep_flags import (
     ElitesGridOpt,
     HorizonGridOpt,
@@ -35,11 +30,10 @@ app.command("learn")(bench_learn.learn)
 
 
 @app.command("cost")
-@command("benchmark-cost", plugins=("inherited_sim", "planner"), sweep=True)
+@command("benchmark-cost", plugins=("inherited_sim", "planner"), sweep=True,
+         shortcuts=FROM_POLICY_RUN, grid_model=CostConfig, grids={"object": OBJECT_GRID})
 def cost(
     session: Session,
-    object: ObjectsOpt = None,
-    actuation: ActuationOpt = None,
     policy_run: PolicyRunOpt = None,
     dynamics_run: DynamicsRunOpt = None,
     horizon: HorizonGridOpt = None,
@@ -62,10 +56,9 @@ def cost(
              if value is not None else None
              for name, value in (("horizon", horizon), ("trajectories", trajectories),
                                  ("elites", elites))}
-    objects = parse_names(object, "--object") if object is not None else None
     layers = session.layers({
-        **flags({"object": objects, **grids}, grid=("object", *grids)),
-        **flags({"actuation": actuation, "policy_run": as_str(policy_run),
+        **flags(grids, grid=tuple(grids)),
+        **flags({"policy_run": as_str(policy_run),
                  "dynamics_run": as_str(dynamics_run), "episodes": episodes,
                  "num_envs": num_envs, "timing_steps": timing_steps})})
     session.show(cost_stage(resolve_cost(layers), session.run_dir))

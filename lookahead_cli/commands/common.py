@@ -19,27 +19,27 @@ exit code 2 (a traceback with ``--debug``).
 from __future__ import annotations
 
 import contextlib
-import functools
 import inspect
 import json
 import sys
 import typing
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import typer
-from pydantic import Field
+from pydantic import BaseModel, Field
 from rich.markdown import Markdown
 from rich.markup import escape
 
 from .. import config as cfgmod
-from .. import runs
+from .. import registry, runs
 from ..console import err_console, out_console
 from ..errors import PluginError, UserError
+from ..registry import Shortcut
 from ..stages.base import Layers, StageReport, finish_run, open_run
-from .options import field_option
+from .options import GRID_PATHS, Grid, field_option, grid_option, shortcut_option
 
 # --------------------------------------------------------------------------- options
 
@@ -76,7 +76,7 @@ SetOpt = Annotated[
     Optional[list[str]],
     typer.Option(
         "--set",
-        help="Override one field, e.g. --set sim.options.density=2; repeatable, "
+        help="Override one field, e.g. --set num_envs=8; repeatable, "
         "applied after --config files; typed and validated.",
         show_default=False,
     ),
@@ -100,28 +100,6 @@ InheritedSimOpt = field_option(_Inherited, "sim.name", "--sim")
 PolicyOpt = field_option(_Plugins, "policy.name", "--policy")
 DynamicsOpt = field_option(_Plugins, "dynamics.name", "--dynamics")
 PlannerOpt = field_option(_Plugins, "planner.name", "--planner")
-ObjectOpt = Annotated[
-    Optional[str],
-    typer.Option("--object", help="Object, for simulators that have one (pybullet, "
-                 "mujoco: cube, egg or parallelepiped); sets sim.options.object (default: "
-                 "the policy run's, else the simulator's).", show_default=False),
-]
-ActuationOpt = Annotated[
-    Optional[str],
-    typer.Option("--actuation", help="Actuation, for simulators that have one (pybullet, "
-                 "mujoco: full or under); sets sim.options.actuation (default: the policy "
-                 "run's, else the simulator's).", show_default=False),
-]
-DensityOpt = Annotated[
-    Optional[float],
-    typer.Option("--density", help="Object density multiplier, for simulators with "
-                 "objects (sets sim.options.density).", show_default=False),
-]
-SizeOpt = Annotated[
-    Optional[float],
-    typer.Option("--size", help="Object size multiplier, for simulators with objects "
-                 "(sets sim.options.size).", show_default=False),
-]
 PolicyRunOpt = Annotated[
     Optional[Path],
     typer.Option("--policy-run", help="Run directory of a train-policy run.", show_default=False),
@@ -155,6 +133,7 @@ class Session:
     debug: bool = False
     plugin_flags: dict[str, str | None] = field(default_factory=dict)
     section_flags: dict[str, Any] = field(default_factory=dict)
+    shortcut_flags: dict[str, Any] = field(default_factory=dict)
 
     @contextlib.contextmanager
     def guard(self) -> Iterator[None]:
@@ -187,6 +166,7 @@ class Session:
         for section, name in self.plugin_flags.items():
             all_flags[f"{section}.name"] = name
         all_flags.update(self.section_flags)
+        all_flags.update(self.shortcut_flags)
         all_flags.update(flags or {})
         return Layers(list(self.config or []), list(self.set_ or []), all_flags)
 
@@ -248,15 +228,17 @@ PLUGIN_OPTIONS: dict[str, Any] = {"sim": SimOpt, "inherited_sim": InheritedSimOp
 
 
 def command(name: str, plugins: tuple[str, ...] = (), common: tuple[str, ...] = tuple(COMMON),
-            replace: dict[str, Any] | None = None,
-            sweep: bool = False) -> Callable[[Callable[..., Any]], Any]:
+            replace: dict[str, Any] | None = None, sweep: bool = False,
+            shortcuts: str | None = None, grid_model: type[BaseModel] | None = None,
+            grids: Mapping[str, Grid] | None = None) -> Callable[[Callable[..., Any]], Any]:
     """Make ``fn(session, **flags) -> StageReport | None`` a typer command.
 
-    The command gets ``fn``'s own options, then the ``common`` ones (``--config``,
-    ``--set``, ``--run-dir``, ``--seed``, ``--device``), the ``plugins`` flags
-    (``inherited_sim`` is ``--sim`` of a command that takes the policy run's simulator),
-    ``--json`` and ``--debug``. ``fn`` runs inside :meth:`Session.guard`; a report it
-    returns is printed (:meth:`Session.show`).
+    The command gets the installed simulators' shortcut flags (with ``shortcuts``), then
+    ``fn``'s own options, then the ``common`` ones (``--config``, ``--set``,
+    ``--run-dir``, ``--seed``, ``--device``), the ``plugins`` flags (``inherited_sim`` is
+    ``--sim`` of a command that takes the policy run's simulator), ``--json`` and
+    ``--debug``. ``fn`` runs inside :meth:`Session.guard`; a report it returns is printed
+    (:meth:`Session.show`); the shortcut flags reach it through :meth:`Session.layers`.
 
     Args:
         name: the command's name in manifests and default run directories.
@@ -266,6 +248,10 @@ def command(name: str, plugins: tuple[str, ...] = (), common: tuple[str, ...] = 
             ``--run-dir``, the study directory).
         sweep: a sweep command: ``--executor``, ``--workers``, ``--address`` and
             ``--retries`` (the ``sweep`` section) come first.
+        shortcuts: take the simulators' shortcut flags; where their defaults come from
+            (:data:`~.options.FROM_SIMULATOR` or :data:`~.options.FROM_POLICY_RUN`).
+        grid_model: the sweep config whose fields the ``grids`` set.
+        grids: shortcuts taken as grids of values, by name.
     """
     from .sweep_flags import SWEEP_OPTIONS
 
@@ -278,31 +264,80 @@ def command(name: str, plugins: tuple[str, ...] = (), common: tuple[str, ...] = 
         extra["sim" if plugin == "inherited_sim" else plugin] = (PLUGIN_OPTIONS[plugin], None)
     extra.update(OUTPUT)
 
-    def wrap(fn: Callable[..., Any]) -> Any:
-        own = list(inspect.signature(fn, eval_str=True).parameters.values())[1:]
-        hints = typing.get_type_hints(fn, include_extras=True)
-        params = [p.replace(annotation=hints[p.name]) for p in own]
-        params += [inspect.Parameter(key, inspect.Parameter.KEYWORD_ONLY, default=default,
-                                     annotation=annotation)
-                   for key, (annotation, default) in extra.items()]
-
-        @functools.wraps(fn)
-        def run(**kw: Any) -> None:
-            shared = {key: kw.pop(key) for key in extra}
-            section_flags = {f"sweep.{key}": shared.pop(key) for key in sections}
-            session = session_from(name, **shared)
-            session.section_flags = section_flags
-            with session.guard():
-                report = fn(session, **kw)
-                if report is not None:
-                    session.show(report)
-
-        run.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
-        run.__annotations__ = {p.name: p.annotation for p in params}
-        del run.__wrapped__  # typer reads the signature above, not fn's
-        return run
+    def wrap(fn: Callable[..., Any]) -> StageCommand:
+        return StageCommand(fn, name, extra, tuple(sections), shortcuts, grid_model,
+                            dict(grids or {}))
 
     return wrap
+
+
+class StageCommand:
+    """A command as typer calls it (made by :func:`command`).
+
+    typer reads :attr:`__signature__` each time it builds the command line (every
+    ``lookahead`` run, every ``CliRunner.invoke``), so the shortcut flags are those of the
+    simulators installed then (:func:`lookahead_cli.registry.shortcuts`): a simulator
+    without shortcuts adds none, and a command never names a simulator option of its own.
+    A shortcut named like one of the command's flags is left out (the command's wins).
+    """
+
+    def __init__(self, fn: Callable[..., Any], name: str, extra: dict[str, tuple[Any, Any]],
+                 sections: tuple[str, ...], shortcuts: str | None,
+                 grid_model: type[BaseModel] | None, grids: dict[str, Grid]) -> None:
+        self.fn, self.name, self.extra, self.sections = fn, name, extra, sections
+        self.default_note, self.grid_model, self.grids = shortcuts, grid_model, grids
+        self.__doc__, self.__name__ = fn.__doc__, fn.__name__
+        self.__qualname__, self.__module__ = fn.__qualname__, fn.__module__
+        own = list(inspect.signature(fn, eval_str=True).parameters.values())[1:]
+        hints = typing.get_type_hints(fn, include_extras=True)
+        self.own = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY, annotation=hints[p.name])
+                    for p in own]
+
+    def shortcuts(self) -> list[Shortcut]:
+        """The shortcut flags this command takes now."""
+        if self.default_note is None:
+            return []
+        taken = {p.name for p in self.own} | set(self.extra)
+        return [s for s in registry.shortcuts() if s.name not in taken]
+
+    def _annotation(self, shortcut: Shortcut) -> Any:
+        grid = self.grids.get(shortcut.name)
+        if grid is not None and self.grid_model is not None:
+            return grid_option(self.grid_model, shortcut, grid.note)
+        return shortcut_option(shortcut, self.default_note or "")
+
+    @property
+    def __signature__(self) -> inspect.Signature:  # noqa: PLW3201 - read by typer
+        kw = inspect.Parameter.KEYWORD_ONLY
+        params = [inspect.Parameter(s.name, kw, default=None, annotation=self._annotation(s))
+                  for s in self.shortcuts()]
+        params += self.own
+        params += [inspect.Parameter(key, kw, default=default, annotation=annotation)
+                   for key, (annotation, default) in self.extra.items()]
+        return inspect.Signature(params)
+
+    @property
+    def __annotations__(self) -> dict[str, Any]:  # type: ignore[override]
+        return {p.name: p.annotation for p in self.__signature__.parameters.values()}
+
+    def __call__(self, **kw: Any) -> None:
+        given = {s.name: (s, kw.pop(s.name, None)) for s in self.shortcuts()}
+        shared = {key: kw.pop(key) for key in self.extra}
+        section_flags = {f"sweep.{key}": shared.pop(key) for key in self.sections}
+        session = session_from(self.name, **shared)
+        session.section_flags = section_flags
+        with session.guard():
+            for name, (shortcut, value) in given.items():
+                if value is None:
+                    continue
+                if name in self.grids and self.grid_model is not None:
+                    session.shortcut_flags[GRID_PATHS[name]] = \
+                        self.grids[name].parse(value, shortcut.flag)
+                else:
+                    session.shortcut_flags[shortcut.path] = value
+            report = self.fn(session, **kw)
+            if report is not None:
+                session.show(report)
 
 
 def session_from(command: str, **kw: Any) -> Session:

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Optional
-
-import typer
+import functools
 
 from ..stages.base import StageReport
 from ..stages.sweep import generalize as generalize_stage
@@ -12,23 +10,15 @@ from ..stages.sweep import resolve_generalize
 from ..sweeps.generalize import GeneralizeConfig
 from ..sweeps.grid import parse_grid, parse_names
 from ..sweeps.options import GRID_HELP
-from .common import (
-    ActuationOpt,
-    DynamicsRunOpt,
-    PolicyRunOpt,
-    Session,
-    command,
-)
-from .options import as_str, field_option, flags
+from .common import DynamicsRunOpt, PolicyRunOpt, Session, command
+from .options import FROM_POLICY_RUN, Grid, as_str, field_option, flags
 
-ObjectsOpt = Annotated[Optional[str], typer.Option(
-    "--object", help="Object evaluated, or A,B,... to sweep objects (default: the policy "
-    "run's).", show_default=False)]
+#: The shortcuts a sweep takes as grids: objects by name, density and size multipliers.
+OBJECT_GRID = Grid(parse_names, "A,B,... sweeps objects.")
+MULTIPLIER_GRID = Grid(functools.partial(parse_grid, positive=True), GRID_HELP)
 PolicyObjectOpt = field_option(GeneralizeConfig, "policy_object", "--policy-object",
                                note="Cross-object guiding: that policy is guided by each "
                                "evaluated object's model.")
-DensityOpt = field_option(GeneralizeConfig, "density", "--density", kind=str, note=GRID_HELP)
-SizeOpt = field_option(GeneralizeConfig, "size", "--size", kind=str, note=GRID_HELP)
 HorizonOpt = field_option(GeneralizeConfig, "planner.options.horizon", "--horizon")
 TrajectoriesOpt = field_option(GeneralizeConfig, "planner.options.trajectories",
                                "--trajectories")
@@ -38,14 +28,12 @@ EpisodesOpt = field_option(GeneralizeConfig, "episodes", "--episodes",
 NumEnvsOpt = field_option(GeneralizeConfig, "num_envs", "--num-envs", note="Per cell.")
 
 
-@command("generalize", plugins=("inherited_sim", "planner"), sweep=True)
+@command("generalize", plugins=("inherited_sim", "planner"), sweep=True,
+         shortcuts=FROM_POLICY_RUN, grid_model=GeneralizeConfig,
+         grids={"object": OBJECT_GRID, "density": MULTIPLIER_GRID, "size": MULTIPLIER_GRID})
 def generalize(
     session: Session,
-    object: ObjectsOpt = None,
     policy_object: PolicyObjectOpt = None,
-    actuation: ActuationOpt = None,
-    density: DensityOpt = None,
-    size: SizeOpt = None,
     policy_run: PolicyRunOpt = None,
     dynamics_run: DynamicsRunOpt = None,
     horizon: HorizonOpt = None,
@@ -64,14 +52,8 @@ def generalize(
     <run>/cells/<id>.json; run again with the same --run-dir to skip finished cells.
     Writes report.md, report.json, results.csv, table.csv and generalize.png.
     """
-    return generalize_stage(resolve_generalize(session.layers({
-        **flags({"object": parse_names(object, "--object") if object is not None else None,
-                 "density": parse_grid(density, "--density", positive=True)
-                 if density is not None else None,
-                 "size": parse_grid(size, "--size", positive=True)
-                 if size is not None else None}, grid=("object", "density", "size")),
-        **flags({"actuation": actuation, "policy_run": as_str(policy_run),
-                 "dynamics_run": as_str(dynamics_run), "horizon": horizon,
-                 "trajectories": trajectories, "elites": elites, "episodes": episodes,
-                 "num_envs": num_envs, "policy_object": policy_object}),
-    })), session.run_dir)
+    return generalize_stage(resolve_generalize(session.layers(flags({
+        "policy_run": as_str(policy_run), "dynamics_run": as_str(dynamics_run),
+        "horizon": horizon, "trajectories": trajectories, "elites": elites,
+        "episodes": episodes, "num_envs": num_envs, "policy_object": policy_object}))),
+        session.run_dir)

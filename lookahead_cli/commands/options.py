@@ -3,23 +3,32 @@
 :func:`field_option` makes a typer option from a pydantic field, so that its help is
 the field's description and the default it shows is the field's default: the two
 cannot disagree. :data:`FLAG_PATHS` is the one table of which config path a flag sets;
-every command takes its flags' paths from it, so a shared flag (``--actuation``,
-``--object``, ``--episodes``) sets the same field in every command. The sweep
-commands' grid flags (``--object A,B``, ``--density 0.5..32``, ``--horizon 1,2,5``)
-set the sweep's own grid fields, :data:`GRID_PATHS`, and their executor flags
-(``--executor``, ``--workers``, ``--address``, ``--retries``) the ``sweep`` section.
+every command takes its flags' paths from it, so a shared flag (``--episodes``,
+``--horizon``) sets the same field in every command. The flags of simulator options
+(``--object``, ``--actuation``, ``--density``, ``--size`` of the hand simulators) are not
+in it: each simulator declares its own (:attr:`SimulatorPlugin.shortcuts
+<lookahead_cli.contracts.SimulatorPlugin.shortcuts>`), :func:`shortcut_option` makes
+them, and they set ``sim.options.<field>``. The sweep commands' grid flags (``--object
+A,B``, ``--density 0.5..32``, ``--horizon 1,2,5``) set the sweep's own grid fields,
+:data:`GRID_PATHS` (a shortcut taken as a grid is a :class:`Grid`), and their executor
+flags (``--executor``, ``--workers``, ``--address``, ``--retries``) the ``sweep`` section.
 """
 
 from __future__ import annotations
 
+import functools
 import types
 import typing
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Annotated, Any, Optional
 
 import typer
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
+
+from ..registry import Shortcut
 
 #: The config path each single-value flag sets, in every command that takes it.
 FLAG_PATHS: dict[str, str] = {
@@ -29,10 +38,6 @@ FLAG_PATHS: dict[str, str] = {
     "policy": "policy.name",
     "dynamics": "dynamics.name",
     "planner": "planner.name",
-    "object": "sim.options.object",
-    "actuation": "sim.options.actuation",
-    "density": "sim.options.density",
-    "size": "sim.options.size",
     "horizon": "planner.options.horizon",
     "trajectories": "planner.options.trajectories",
     "elites": "planner.options.elites",
@@ -55,7 +60,8 @@ FLAG_PATHS: dict[str, str] = {
     "autocast": "autocast",
 }
 
-#: The config path of each grid flag of a sweep command (a list of values to sweep).
+#: The config path of each grid flag of a sweep command (a list of values to sweep);
+#: ``object``, ``density`` and ``size`` are shortcuts of the simulators that have them.
 GRID_PATHS: dict[str, str] = {
     "object": "object",
     "density": "density",
@@ -163,3 +169,43 @@ def _scalar(annotation: Any) -> Any:
         args = [a for a in typing.get_args(annotation) if a is not type(None)]
         return _scalar(args[0]) if len(args) == 1 else str
     return annotation
+
+
+#: How a shortcut's help ends on a command whose simulator options come from --sim (and
+#: the config), and on one that lays them over a policy run's.
+FROM_SIMULATOR = "Default: the simulator's."
+FROM_POLICY_RUN = "Default: the policy run's, else the simulator's."
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A shortcut a sweep command takes as a grid of values: it sets the sweep config's
+    field of :data:`GRID_PATHS` instead of ``sim.options``.
+
+    Attributes:
+        parse: ``parse(spec, flag) -> values`` (e.g. ``parse_grid``, ``parse_names``);
+            raises a one-line ``UserError``.
+        note: help text after the sweep field's description (the grid's forms).
+    """
+
+    parse: Callable[[str, str], list[Any]]
+    note: str = ""
+
+
+def shortcut_option(shortcut: Shortcut, default_note: str) -> Any:
+    """A typer option (default ``None``: not given) for a simulator's shortcut flag: the
+    field's description, the path it sets, the simulators that have it and where its
+    default comes from (:data:`FROM_SIMULATOR` or :data:`FROM_POLICY_RUN`)."""
+    text = (f"{shortcut.help.strip()} Sets {shortcut.path} (simulators: "
+            f"{', '.join(shortcut.simulators)}). {default_note}").strip()
+    return Annotated[Optional[shortcut.kind], typer.Option(shortcut.flag, help=text,
+                                                           show_default=False)]
+
+
+@functools.lru_cache(maxsize=64)
+def grid_option(model: type[BaseModel], shortcut: Shortcut, note: str) -> Any:
+    """A typer option for a shortcut taken as a grid: made by :func:`field_option` from
+    the sweep config's field (:data:`GRID_PATHS`), its note naming the simulators."""
+    sims = f"For simulators: {', '.join(shortcut.simulators)}."
+    return field_option(model, GRID_PATHS[shortcut.name], shortcut.flag, kind=str,
+                        note=f"{note} {sims}".strip())

@@ -9,15 +9,8 @@ import typer
 from ..stages.base import StageReport
 from ..stages.plan_eval import PlanEvalConfig, resolve
 from ..stages.plan_eval import plan_eval as plan_eval_stage
-from .common import (
-    ActuationOpt,
-    DynamicsRunOpt,
-    ObjectOpt,
-    PolicyRunOpt,
-    Session,
-    command,
-)
-from .options import as_str, field_option, flags
+from .common import DynamicsRunOpt, PolicyRunOpt, Session, command
+from .options import FROM_POLICY_RUN, as_str, field_option, flags
 
 HorizonOpt = field_option(PlanEvalConfig, "planner.options.horizon", "--horizon")
 TrajectoriesOpt = field_option(PlanEvalConfig, "planner.options.trajectories",
@@ -30,11 +23,9 @@ VideoOpt = Annotated[bool, typer.Option(
     "--video", help="Write episode.gif (PPO left, PPO-MPC right, same start).")]
 
 
-@command("plan-eval", plugins=("planner",))
+@command("plan-eval", plugins=("planner",), shortcuts=FROM_POLICY_RUN)
 def plan_eval(
     session: Session,
-    object: ObjectOpt = None,
-    actuation: ActuationOpt = None,
     policy_run: PolicyRunOpt = None,
     dynamics_run: DynamicsRunOpt = None,
     horizon: HorizonOpt = None,
@@ -56,7 +47,6 @@ def plan_eval(
     --video) into the run directory.
     """
     return plan_eval_stage(resolve(session.layers(flags({
-        "object": object, "actuation": actuation,
         "policy_run": as_str(policy_run), "dynamics_run": as_str(dynamics_run),
         "horizon": horizon, "trajectories": trajectories, "elites": elites,
         "episodes": episodes, "num_envs": num_envs, "video": video or None}))),

@@ -10,13 +10,8 @@ import typer
 from ..stages.base import StageReport
 from ..stages.train import TrainPolicyConfig, resolve
 from ..stages.train import train_policy as train_stage
-from .common import (
-    ActuationOpt,
-    ObjectOpt,
-    Session,
-    command,
-)
-from .options import field_option, flags
+from .common import Session, command
+from .options import FROM_SIMULATOR, field_option, flags
 
 StepsOpt = field_option(TrainPolicyConfig, "steps", "--steps")
 NumEnvsOpt = field_option(TrainPolicyConfig, "num_envs", "--num-envs")
@@ -25,20 +20,17 @@ ResumeOpt = Annotated[Optional[Path], typer.Option(
     show_default=False)]
 
 
-@command("train-policy", plugins=("sim", "policy"))
+@command("train-policy", plugins=("sim", "policy"), shortcuts=FROM_SIMULATOR)
 def train_policy(
     session: Session,
-    object: ObjectOpt = None,
-    actuation: ActuationOpt = None,
     steps: StepsOpt = None,
     num_envs: NumEnvsOpt = None,
     resume: ResumeOpt = None,
 ) -> StageReport:
-    """Train a PPO policy and value function (e.g. on the RH8DR hand and a cube).
+    """Train a policy (and its value function) on a simulator.
 
     --resume RUN_DIR continues a run from its last checkpoint with the run's own config;
     only --steps, the device, threads and transition settings may change.
     """
-    layers = session.layers(flags({"object": object, "actuation": actuation,
-                                   "steps": steps, "num_envs": num_envs}))
+    layers = session.layers(flags({"steps": steps, "num_envs": num_envs}))
     return train_stage(resolve(layers, resume), run_dir=session.run_dir, resume=resume)

@@ -14,7 +14,8 @@ successes, terminations and time-outs, that:
   after the reset), goals change only on a success or a reset, and the per-episode
   statistics add up;
 * the same seed gives the same trajectories, in two environments and after a reset;
-* a dataset collected the way ``collect`` does records the task's full layout.
+* a dataset collected the way ``collect`` does records the task's full layout;
+* its ``shortcuts`` (the flags it adds to the commands) name fields a flag can set.
 
 :mod:`.models` checks dynamics models, policies and planners with the same report;
 :mod:`.layers` resolves each check's config from the command's layers.
@@ -37,6 +38,7 @@ from ..checks import label_of
 from ..contracts import StateLayout, Task, VectorEnv
 from ..errors import UserError
 from ..layouts import RESERVED, FullLayout, check_reserved, differences
+from ..registry import shortcut_problems
 from .report import CheckReport, Raised, call_plugin
 from .rollout import Rollout, skip_rest
 from .settings import SimCheckOptions
@@ -58,6 +60,7 @@ def check_simulator(factory: Any, options: BaseModel, settings: SimCheckOptions 
     """
     s = settings or SimCheckOptions()
     report = CheckReport(label or label_of(factory), "simulator")
+    _check_shortcuts(report, factory)
     try:
         task = _check_task(report, factory, options)
         env = call_plugin(report, "make_env", "make_env()", factory.make_env, options,
@@ -78,6 +81,17 @@ def check_simulator(factory: Any, options: BaseModel, settings: SimCheckOptions 
     _check_determinism(report, factory, options, s)
     _check_dataset(report, factory, options, task, s, name)
     return report
+
+
+def _check_shortcuts(report: CheckReport, factory: Any) -> None:
+    problems = shortcut_problems(type(factory))
+    if problems:
+        report.add("shortcuts", "fail", "; ".join(problems) + " (the commands leave its "
+                   "shortcut flags out)")
+        return
+    declared = type(factory).shortcuts
+    report.add("shortcuts", "pass", "flags " + ", ".join(
+        "--" + n.replace("_", "-") for n in declared) if declared else "no shortcut flags")
 
 
 #: Checks after the environment is built, in order (skipped when it cannot be).

@@ -27,6 +27,8 @@ class HandSimulator(SimulatorPlugin):
     Options: ClassVar[type[HandOptions]]
     #: The engine's name in worker process names and messages.
     engine: ClassVar[str]
+    #: ``--object``, ``--actuation``, ``--density`` and ``--size`` on the commands.
+    shortcuts: ClassVar[tuple[str, ...]] = ("object", "actuation", "density", "size")
 
     def coerce(self, options: Any) -> Any:
         """``options`` as this backend's options model (from it, another model or a dict).

@@ -104,7 +104,9 @@ def test_each_declared_option_sets_the_field_it_documents():
 
 def test_a_shared_flag_sets_one_path_in_every_command():
     # flags() is the only way commands turn flags into config paths
-    assert opts.flags({"actuation": "under"}) == {"sim.options.actuation": "under"}
+    assert opts.flags({"horizon": 5}) == {"planner.options.horizon": 5}
+    # simulator options are no entries of the table: the simulators declare their flags
+    assert not any(p.startswith("sim.options.") for p in opts.FLAG_PATHS.values())
     assert opts.flags({"object": ["cube", "egg"]}, grid=("object",)) == {"object": ["cube",
                                                                                    "egg"]}
     assert opts.flags({"episodes": 3}) == {"episodes": 3}

@@ -19,6 +19,7 @@ SIMULATORS = {
     "renamed": "RenamedSim",
     "raising": "RaisingSim",
     "badquat": "BadQuatSim",
+    "badshortcut": "BadShortcutSim",
 }
 
 

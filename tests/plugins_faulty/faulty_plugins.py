@@ -201,6 +201,8 @@ class _Sim(SimulatorPlugin):
 
 class HonestSim(_Sim):
     env_class = ReachEnv
+    #: ``--arena`` on the commands that take a simulator.
+    shortcuts = ("arena",)
 
 
 class DishonestSim(_Sim):
@@ -221,6 +223,12 @@ class RenamedSim(_Sim):
 
 class RaisingSim(_Sim):
     env_class = RaisingEnv
+
+
+class BadShortcutSim(_Sim):
+    """Declares a shortcut flag for a field its options lack."""
+
+    shortcuts = ("arena", "walls")
 
 
 class BadQuatSim(_Sim):
