@@ -10,20 +10,17 @@ import typer
 from ..stages.base import StageReport
 from ..stages.collect import CollectConfig, merge_shards, resolve
 from ..stages.collect import collect as collect_stage
-from .common import (
-    ActuationOpt,
-    DensityOpt,
-    ObjectOpt,
-    Session,
-    SizeOpt,
-    command,
-)
-from .options import as_str, field_option, flags
+from .common import Session, command
+from .options import FROM_POLICY_RUN, as_str, field_option, flags
+from .plan_eval import ElitesOpt, HorizonOpt, TrajectoriesOpt
 
 PolicyRunOpt = field_option(CollectConfig, "policy_run", "--policy-run",
                             note="Its simulator and options are the default.")
 TransitionsOpt = field_option(CollectConfig, "transitions", "--transitions")
 NoiseOpt = field_option(CollectConfig, "noise", "--noise")
+TeacherRunOpt = field_option(CollectConfig, "dynamics_run", "--dynamics-run",
+                             note="Planner options: --horizon, --trajectories, --elites, "
+                             "--set planner.options.NAME=VALUE.")
 OutOpt = field_option(CollectConfig, "out", "--out")
 NumEnvsOpt = field_option(CollectConfig, "num_envs", "--num-envs")
 WorkersOpt = field_option(CollectConfig, "workers", "--workers")
@@ -34,15 +31,15 @@ ForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite --out, write 
                                         "non-empty --run-dir.")]
 
 
-@command("collect", plugins=("inherited_sim",))
+@command("collect", plugins=("inherited_sim",), shortcuts=FROM_POLICY_RUN)
 def collect(
     session: Session,
     policy_run: PolicyRunOpt = None,
-    object: ObjectOpt = None,
-    actuation: ActuationOpt = None,
-    density: DensityOpt = None,
-    size: SizeOpt = None,
     transitions: TransitionsOpt = None,
+    dynamics_run: TeacherRunOpt = None,
+    horizon: HorizonOpt = None,
+    trajectories: TrajectoriesOpt = None,
+    elites: ElitesOpt = None,
     noise: NoiseOpt = None,
     out: OutOpt = None,
     num_envs: NumEnvsOpt = None,
@@ -53,13 +50,17 @@ def collect(
     """Collect a transition dataset (HDF5) with an exploratory policy.
 
     Samples the trained policy of --policy-run (plus --noise); without --policy-run,
-    uniform random actions in [-1, 1] (no trained policy needed). With --workers K each
-    worker writes a shard, merged at the end; after a Ctrl-C the partial shards are kept
-    and `lookahead collect --merge SHARD ... --out FILE` merges them.
+    uniform random actions in [-1, 1] (no trained policy needed); with --dynamics-run
+    too, the planner's actions (PPO-MPC in that model; with an oracle run, the
+    simulator-backed teacher, whose datasets are demonstrations for train-policy). With
+    --workers K each worker writes a shard, merged at the end; after a Ctrl-C the
+    partial shards are kept and `lookahead collect --merge SHARD ... --out FILE` merges
+    them.
     """
     cfg = resolve(session.layers(flags({
-        "policy_run": as_str(policy_run), "object": object, "actuation": actuation,
-        "density": density, "size": size, "transitions": transitions, "noise": noise,
+        "policy_run": as_str(policy_run), "transitions": transitions, "noise": noise,
+        "dynamics_run": as_str(dynamics_run), "horizon": horizon,
+        "trajectories": trajectories, "elites": elites,
         "out": as_str(out), "num_envs": num_envs, "workers": workers})))
     if merge:
         return merge_shards(cfg, list(merge), session.run_dir, force)

@@ -48,6 +48,10 @@ class ShardJob:
         overwrite: replace an existing ``path``.
         sim_label: how errors name the simulator plugin (its entry point and
             distribution; empty: by its class).
+        dynamics_run: a fit-dynamics run directory; with it every action is the
+            planner's (``planner``, guided by the policy of ``policy_run``) instead of
+            the policy's own.
+        planner: the planner choice (name and full options) when ``dynamics_run`` is set.
     """
 
     index: int
@@ -65,6 +69,8 @@ class ShardJob:
     attrs: dict[str, Any] = field(default_factory=dict)
     overwrite: bool = False
     sim_label: str = ""
+    dynamics_run: str | None = None
+    planner: dict[str, Any] | None = None
 
 
 def import_target(target: str) -> Any:
@@ -77,7 +83,8 @@ def import_target(target: str) -> Any:
 
 
 class ActionSource:
-    """Exploratory actions: the policy's distribution (or uniform), plus Gaussian noise.
+    """Exploratory actions: a planner's, the policy's distribution (or uniform), plus
+    Gaussian noise.
 
     Args:
         task: the environment's task (``observe`` builds the policy input).
@@ -87,23 +94,35 @@ class ActionSource:
         deterministic: use the distribution's mean rather than a sample.
         seed: seed of the action randomness.
         device: torch device of the policy.
+        planner: a :class:`~lookahead_cli.contracts.Planner` whose actions are taken
+            instead of the policy's (``None``: the policy's).
     """
 
     def __init__(self, task: Any, policy: Any, noise: float, deterministic: bool, seed: int,
-                 device: Any) -> None:
+                 device: Any, planner: Any = None) -> None:
         import torch
 
         self.task, self.policy, self.noise = task, policy, float(noise)
         self.deterministic = deterministic
+        self.planner = planner
         self.rng = np.random.default_rng(seed)
         self.device = torch.device(device)
         torch.manual_seed(seed)  # distribution samples use torch's global generator
+
+    def reset(self) -> None:
+        """A new episode batch begins (the planner forgets what it carried)."""
+        if self.planner is not None:
+            self.planner.reset()
 
     def __call__(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
         import torch
 
         n = state.shape[0]
-        if self.policy is None:
+        if self.planner is not None:
+            action = self.planner.plan(torch.as_tensor(state, device=self.device),
+                                       torch.as_tensor(goal, device=self.device))
+            action = action.detach().float().cpu().numpy()
+        elif self.policy is None:
             action = self.rng.uniform(-1.0, 1.0, size=(n, self.task.action_size))
         else:
             with torch.no_grad():
@@ -152,7 +171,9 @@ def run_shard(job: ShardJob, factory: Any = None, policy: Any = None,
     with env:
         task = env.task
         check_policy(policy, task)
-        source = ActionSource(task, policy, job.noise, job.deterministic, job.seed, job.device)
+        planner = _teacher(job, task, policy) if job.dynamics_run is not None else None
+        source = ActionSource(task, policy, job.noise, job.deterministic, job.seed, job.device,
+                              planner)
         attrs = {**job.attrs, "seed": job.seed, "worker": job.index,
                  "control_dt": float(env.control_dt),
                  "max_episode_steps": int(env.max_episode_steps),
@@ -163,6 +184,7 @@ def run_shard(job: ShardJob, factory: Any = None, policy: Any = None,
         try:
             with writer:
                 state, goal = env.reset(seed=job.seed)
+                source.reset()
                 for _ in range(math.ceil(job.transitions / env.num_envs)):
                     action = source(state, goal)
                     result = env.step(action)
@@ -198,6 +220,22 @@ def run_shard(job: ShardJob, factory: Any = None, policy: Any = None,
         clean = [v for v in values if np.isfinite(v)]
         summary[f"mean_{key}"] = float(np.mean(clean)) if clean else None
     return summary
+
+
+def _teacher(job: ShardJob, task: Any, policy: Any) -> Any:
+    """The planner a job's actions come from (``job.dynamics_run`` is set)."""
+    import torch
+
+    from ..artifacts import load_dynamics_run
+    from ..config import PlannerChoice
+    from ..planning.build import build_planner
+
+    if policy is None:
+        raise UserError("collect with a dynamics run plans with a policy: give --policy-run")
+    device = torch.device(job.device)
+    drun = load_dynamics_run(Path(str(job.dynamics_run)), device)
+    return build_planner(PlannerChoice.model_validate(job.planner or {}), task, job.sim_name,
+                         policy, drun, device, job.seed)
 
 
 def check_policy(policy: Any, task: Any) -> None:

@@ -55,6 +55,8 @@ class LookaheadPlanner(Planner):
             and the imagined states stay float32.
         device: where the planner computes.
         seed: seed of the planner's own random generator.
+        exploration_std: Gaussian noise added to the policy's sampled actions in
+            imagined trajectories (0: the policy's own distribution, the paper's).
 
     Raises:
         ValueError: for sizes out of range or an unknown mode (the plugin validates
@@ -75,6 +77,7 @@ class LookaheadPlanner(Planner):
         autocast: Autocast,
         device: torch.device,
         seed: int,
+        exploration_std: float = 0.0,
     ) -> None:
         if horizon < 1 or trajectories < 1 or not 1 <= elites <= trajectories:
             raise ValueError(
@@ -97,7 +100,7 @@ class LookaheadPlanner(Planner):
         self.rollout = ImaginedRollout(task, policy, dynamics, horizon=self.horizon,
                                        gamma=self.gamma, bootstrap=bootstrap,
                                        autocast=autocast, device=self.device)
-        self._sampling = PolicySampling(self.generator)
+        self._sampling = PolicySampling(self.generator, exploration_std)
 
     @torch.no_grad()
     def plan_details(self, state: torch.Tensor, goal: torch.Tensor) -> PlanDetails:

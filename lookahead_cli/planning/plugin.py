@@ -37,6 +37,13 @@ class LookaheadOptions(Options):
         "after the H imagined steps (Hong et al. 2019; no reward counted twice); "
         "last_step = V(s_H), as the paper's equation is printed.",
     )
+    exploration_std: float = Field(
+        0.0, ge=0.0, description="Standard deviation of Gaussian noise added to every "
+        "action the policy samples in the imagined trajectories, before clipping to "
+        "[-1, 1] (0: the policy's own distribution, as in the paper). A trained policy's "
+        "std shrinks (about 0.2 after 4 M samples), so its N trajectories barely differ; "
+        "a planner with a perfect model (the oracle) needs this to find better actions.",
+    )
     autocast: Literal["none", "bf16"] = Field(
         "none", description="bf16: run policy and dynamics networks under bfloat16 "
         "autocast (AMX/AVX512-BF16 on CPU); rewards and returns stay float32.",
@@ -123,4 +130,5 @@ class LookaheadPlannerPlugin(PlannerPlugin):
             horizon=opts.horizon, trajectories=opts.trajectories, elites=opts.elites,
             gamma=resolve_gamma(opts, policy), bootstrap=opts.bootstrap,
             autocast=opts.autocast, device=device, seed=seed,
+            exploration_std=opts.exploration_std,
         )

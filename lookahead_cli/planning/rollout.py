@@ -104,22 +104,33 @@ class ActionSource(Protocol):
 
 
 class PolicySampling:
-    """Actions drawn from the policy with ``generator`` and clipped to ``[-1, 1]``.
+    """Actions drawn from the policy with ``generator``, plus optional Gaussian noise,
+    clipped to ``[-1, 1]``.
 
     Args:
         generator: the planner's random stream (the draws are a function of its state).
+        exploration_std: standard deviation of Gaussian noise added to every sampled
+            action before clipping (for a Gaussian policy: its standard deviation widened
+            to ``sqrt(std^2 + exploration_std^2)``); 0 samples the policy as it is.
     """
 
     uses_policy = True
 
-    def __init__(self, generator: torch.Generator) -> None:
+    def __init__(self, generator: torch.Generator, exploration_std: float = 0.0) -> None:
+        if exploration_std < 0:
+            raise ValueError(f"exploration_std must be >= 0, got {exploration_std}")
         self.generator = generator
+        self.exploration_std = float(exploration_std)
 
     def actions(self, step: int, dist: torch.distributions.Distribution | None,
                 batch: int, copies: int) -> torch.Tensor:
         if dist is None:
             raise ValueError("policy sampling needs the policy's distribution")
-        return sample_actions(dist, self.generator, copies).clamp_(-1.0, 1.0)
+        action = sample_actions(dist, self.generator, copies)
+        if self.exploration_std > 0:
+            noise = torch.randn(action.shape, generator=self.generator, device=action.device)
+            action = action + self.exploration_std * noise
+        return action.clamp_(-1.0, 1.0)
 
 
 class FixedSequences:

@@ -5,6 +5,10 @@ optional Gaussian noise, clipped to ``[-1, 1]``), and the simulator and its opti
 the training run's, with the user's laid over them
 (:func:`lookahead_cli.config.lay_sim_over`). Without it the actions are uniform random
 in ``[-1, 1]`` (recorded as ``policy: uniform-random``), which needs no trained policy.
+With ``dynamics_run`` too, every action is the planner's (PPO-MPC guided by the policy,
+in that run's model; recorded as ``policy: planner``): with an ``oracle`` run this is
+the simulator-backed teacher whose datasets serve as demonstrations
+(``policy.options.demos`` of the ``ppo`` plugin).
 
 With ``workers`` > 1 each worker process steps its own ``num_envs`` copies into a shard
 under ``<run>/shards/``; the shards are merged into the dataset at the end. After a
@@ -24,7 +28,14 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from .. import layouts, runs
 from ..artifacts import load_policy_run
-from ..config import CommandConfig, Resolved, SimOverride, lay_sim_over, load_choice
+from ..config import (
+    CommandConfig,
+    PlannerChoice,
+    Resolved,
+    SimOverride,
+    lay_sim_over,
+    load_choice,
+)
 from ..console import err_console
 from ..data.collector import UNIFORM, ShardJob, check_policy, run_shard, worker_main
 from ..data.merge import merge_datasets
@@ -50,6 +61,12 @@ class CollectConfig(CommandConfig):
                                        "explores; None: uniform random actions in [-1, 1].")
     transitions: int = Field(100_000, gt=0, description="Transitions to collect, over all "
                              "copies (rounded up to whole steps of every copy).")
+    dynamics_run: Optional[Path] = Field(
+        None, description="fit-dynamics run to plan in: with it every action is the "
+        "planner's, guided by the --policy-run policy (an oracle run: the simulator-backed "
+        "teacher); None: the policy's own actions.")
+    planner: PlannerChoice = Field(default_factory=PlannerChoice, description="Planner "
+                                   "that acts when dynamics_run is given.")
     noise: float = Field(0.0, ge=0.0, description="Standard deviation of Gaussian noise added "
                          "to every action before clipping to [-1, 1].")
     deterministic: bool = Field(False, description="Take the policy's mean action instead of "
@@ -90,11 +107,30 @@ def collect(cfg: CollectConfig, run_dir: Path | None = None,
     """
     check_run_dir(run_dir, force)
     pr = None
+    if cfg.dynamics_run is not None and cfg.policy_run is None:
+        raise UserError("collect with --dynamics-run plans with a policy: give --policy-run")
     if cfg.policy_run is not None:
         pr = load_policy_run(cfg.policy_run, runs.resolve_device(cfg.device))
     cfg.sim = lay_sim_over(pr.sim if pr is not None else None, cfg.sim)
     resolved = Resolved(cfg, {"sim": load_choice(cfg.sim, "sim")})
     return _collect(resolved, pr, run_dir, force)
+
+
+def _planner(cfg: CollectConfig, pr: Any, simulator: str, task: Any) -> dict[str, Any]:
+    """Check the planner and model run before collecting; their dataset attributes.
+
+    Builds the planner once here so that a model of another layout or bad planner
+    options fail in one line before any worker starts.
+    """
+    from ..artifacts import load_dynamics_run
+    from ..planning.build import build_planner
+
+    device = runs.resolve_device(cfg.device)
+    drun = load_dynamics_run(Path(str(cfg.dynamics_run)), device)
+    build_planner(cfg.planner, task, simulator, pr.policy, drun, device, cfg.seed)
+    return {"planner": cfg.planner.name, "planner_options": cfg.planner.options,
+            "dynamics_run": str(Path(str(cfg.dynamics_run)).resolve()),
+            "dynamics_plugin": drun.choice.name, "dynamics_weights": str(drun.weights)}
 
 
 def _check_out(path: Path | None, force: bool) -> None:
@@ -112,21 +148,27 @@ def _collect(resolved: Resolved, pr: Any, run_dir: Path | None, force: bool) -> 
             layouts.require_match(layouts.FullLayout.of_task(task, entry.name), pr.layout,
                                   f"simulator '{entry.name}'", f"policy run {pr.path}")
         check_policy(pr.policy, task)
+    planner = _planner(cfg, pr, entry.name, factory.make_task(options)) \
+        if cfg.dynamics_run is not None else None
     run = open_run(COMMAND, resolved, run_dir,
                    tag=str(factory.describe(options).get("object") or cfg.sim.name))
     out = Path(cfg.out) if cfg.out is not None else run.file("transitions.h5")
     digest = run.add_input("policy", pr.weights) if pr is not None else ""
     device = runs.resolve_device(cfg.device)
+    sampling = UNIFORM if pr is None else ("mean" if cfg.deterministic else "sample")
     attrs = {
         "simulator": entry.name, "simulator_version": entry.version,
         "sim_options": options.model_dump(mode="json"),
-        "policy": "policy-run" if pr is not None else UNIFORM,
+        "policy": UNIFORM if pr is None else ("policy-run" if planner is None else "planner"),
         "policy_run": str(pr.path) if pr is not None else "",
         "policy_plugin": pr.policy_choice.name if pr is not None else "",
         "policy_sha256": digest,
-        "sampling": UNIFORM if pr is None else ("mean" if cfg.deterministic else "sample"),
+        "sampling": sampling if planner is None else "planner",
         "noise": cfg.noise, "collect_seed": cfg.seed,
     }
+    if planner is not None:
+        attrs.update(planner)
+        attrs["dynamics_sha256"] = run.add_input("dynamics", Path(planner["dynamics_weights"]))
     shares = [cfg.transitions // cfg.workers + (k < cfg.transitions % cfg.workers)
               for k in range(cfg.workers)]
     jobs = [ShardJob(
@@ -136,10 +178,14 @@ def _collect(resolved: Resolved, pr: Any, run_dir: Path | None, force: bool) -> 
         path=str(out if cfg.workers == 1 else run.file("shards") / f"shard-{k:03d}.h5"),
         policy_run=str(pr.path) if pr is not None else None, device=str(device),
         noise=cfg.noise, deterministic=cfg.deterministic, attrs=attrs,
-        overwrite=force or cfg.workers > 1, sim_label=entry.label)
+        overwrite=force or cfg.workers > 1, sim_label=entry.label,
+        dynamics_run=str(cfg.dynamics_run) if planner is not None else None,
+        planner=cfg.planner.model_dump(mode="json") if planner is not None else None)
         for k in range(cfg.workers) if shares[k] > 0]
     total = sum(math.ceil(j.transitions / j.num_envs) * j.num_envs for j in jobs)
     policy_text = f"policy {pr.path}" if pr is not None else "uniform random actions"
+    if planner is not None:
+        policy_text = f"planner {cfg.planner.name} guided by {policy_text} in {cfg.dynamics_run}"
     err_console.print(f"collecting {total} transitions from {cfg.sim.name} "
                       f"({len(jobs)} worker(s) x {cfg.num_envs} copies) with {policy_text}",
                       highlight=False)

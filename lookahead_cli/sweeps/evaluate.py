@@ -33,6 +33,7 @@ from ..evaluation import (
     side_by_side,
     summarize,
 )
+from ..planning.build import build_planner
 from ..runs import resolve_device, seed_everything
 from .sources import resolve_choice
 
@@ -66,8 +67,6 @@ class EvalProgress(Protocol):
 
 def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tuple:
     """The simulator (factory, options, task) and the controllers a cell asks for."""
-    from ..planning.plugin import check_compatible
-
     sim_factory, sim_opts = resolve_choice(SimulatorChoice.model_validate(config["sim"]), "sim")
     task = sim_factory.make_task(sim_opts)
     prun = _policy_run(config["policy_run"], config.get("policy_sha256"), str(device))
@@ -80,14 +79,9 @@ def _controllers(config: dict[str, Any], methods: list[str], device: Any) -> tup
         elif method == "ppo-mpc":
             drun = _dynamics_run(config["dynamics_run"], config.get("dynamics_sha256"),
                                  str(device))
-            layouts.require_runs_match(task, str(config["sim"]["name"]), dynamics_run=drun)
-            check_compatible(task, prun.policy, drun.model)
-            planner_factory, planner_opts = resolve_choice(
-                PlannerChoice.model_validate(config["planner"]), "planner")
-            label = checks.label_of(planner_factory)
-            planner = checks.checked_planner(checks.call(
-                label, "create()", planner_factory.create, planner_opts, task, prun.policy,
-                drun.model, device, int(config["seed"])), label)
+            planner = build_planner(PlannerChoice.model_validate(config["planner"]), task,
+                                    str(config["sim"]["name"]), prun.policy, drun, device,
+                                    int(config["seed"]))
             controllers.append(PlannerController(planner, "ppo-mpc"))
             gamma = float(planner.gamma) if isinstance(planner, Discounted) else None
         else:

@@ -130,3 +130,32 @@ def test_elite_mean_averages_the_best_first_actions():
     assert chosen.action.tolist() == [[3.0, 4.0], [13.0, 14.0]]
     with pytest.raises(ValueError, match="1 <= E <= N"):
         elite_mean(returns, first, 5)
+
+
+def test_exploration_noise_widens_the_sampled_actions_and_zero_changes_nothing():
+    from lookahead_cli.planning.rollout import PolicySampling
+
+    loc = torch.zeros(4, 3)
+    dist = torch.distributions.Independent(torch.distributions.Normal(loc, 0.1), 1)
+    plain = sample_actions(dist, torch.Generator().manual_seed(3), 500).clamp_(-1.0, 1.0)
+    same = PolicySampling(torch.Generator().manual_seed(3), 0.0).actions(0, dist, 4, 500)
+    assert torch.equal(plain, same)  # sigma 0 is the paper's sampling, bit for bit
+    wide = PolicySampling(torch.Generator().manual_seed(3), 0.5).actions(0, dist, 4, 500)
+    assert wide.shape == plain.shape and wide.abs().max() <= 1.0
+    # std sqrt(0.1^2 + 0.5^2) = 0.51 before clipping (0.47 after), against 0.1
+    assert 0.42 < wide.std().item() < 0.52 and plain.std().item() < 0.11
+    with pytest.raises(ValueError, match="exploration_std"):
+        PolicySampling(torch.Generator(), -0.1)
+
+
+def test_the_planner_passes_exploration_noise_to_its_sampling():
+    task, policy, dynamics = PointTask(), GaussianPolicy(std=0.05), PointDynamics()
+    state, goal = inputs()
+    spread = {}
+    for std in (0.0, 0.8):
+        planner = LookaheadPlanner(task, policy, dynamics, horizon=2, trajectories=64,
+                                   elites=2, gamma=0.99, bootstrap="after_horizon",
+                                   autocast="none", device=torch.device("cpu"), seed=0,
+                                   exploration_std=std)
+        spread[std] = planner.plan_details(state, goal).first_actions.std().item()
+    assert spread[0.8] > 2 * spread[0.0]
