@@ -388,6 +388,28 @@ class TransitionSink(Protocol):
                  truncated: np.ndarray) -> None: ...
 
 
+@dataclass(frozen=True)
+class Demonstrations:
+    """A teacher's transitions for a learner to imitate (``train-policy --demos``): rows
+    of a transition dataset whose layout the core has checked against the task's.
+
+    Attributes:
+        state: ``[N, S]`` float32 states the teacher acted in.
+        goal: ``[N, G]`` float32 goals it acted for (observations are
+            ``task.observe(state, goal)``).
+        action: ``[N, A]`` float32 actions it took, in ``[-1, 1]``.
+        source: the dataset's path (for messages and metrics).
+    """
+
+    state: np.ndarray
+    goal: np.ndarray
+    action: np.ndarray
+    source: str = ""
+
+    def __len__(self) -> int:
+        return int(self.state.shape[0])
+
+
 @dataclass
 class TrainContext:
     """What the core hands a policy plugin's trainer.
@@ -404,6 +426,8 @@ class TrainContext:
         transition_sink: if not ``None``, called with each batch of real transitions
             ``(state, action, next_state, goal, reward, terminated, truncated)`` for the
             dynamics dataset.
+        demonstrations: a teacher's transitions to imitate, for a plugin whose
+            :attr:`PolicyPlugin.learns_from_demonstrations` is ``True`` (``None``: none).
     """
 
     run_dir: Path
@@ -414,10 +438,18 @@ class TrainContext:
     log: Callable[[int, Mapping[str, Any]], None]
     should_stop: Callable[[], bool]
     transition_sink: TransitionSink | None = None
+    demonstrations: Demonstrations | None = None
 
 
 class PolicyPlugin(PluginFactory):
-    """Trains, saves and loads policies."""
+    """Trains, saves and loads policies.
+
+    Attributes:
+        learns_from_demonstrations: ``train`` uses ``ctx.demonstrations`` (the core
+            refuses ``train-policy --demos`` for a plugin that does not).
+    """
+
+    learns_from_demonstrations: ClassVar[bool] = False
 
     @abc.abstractmethod
     def train(self, env: VectorEnv, options: BaseModel, ctx: TrainContext) -> Policy:

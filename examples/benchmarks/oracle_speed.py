@@ -1,7 +1,9 @@
 """Milliseconds per imagined row of the ``oracle`` model, for each hand simulator.
 
 Collects random-action transitions of the fully actuated cube, then times the
-simulator's oracle (``make_oracle(options).next_states``) on all of them. Prints one
+simulator's oracle (``make_oracle(options).next_states``) on all of them: one untimed
+call (which builds the oracle's copies for that many rows, as a planner's first decision
+does), then the best of ``--repeats`` timed calls. Prints one
 line per backend and a JSON object at the end.
 
     python examples/benchmarks/oracle_speed.py [--rows 512]
@@ -36,6 +38,7 @@ def _transitions(sim, options, rows: int) -> tuple[np.ndarray, np.ndarray]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, default=512, help="imagined rows timed")
+    parser.add_argument("--repeats", type=int, default=3, help="timed calls (best kept)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     out = {}
@@ -44,10 +47,13 @@ def main() -> None:
         options = sim.Options()
         state, action = _transitions(sim, options, args.rows)
         oracle = sim.make_oracle(options)
-        oracle.next_states(state[:8], action[:8])  # warm up
-        t = time.perf_counter()
-        oracle.next_states(state, action)
-        ms = (time.perf_counter() - t) / len(state) * 1e3
+        oracle.next_states(state, action)  # warm up: builds its copies for this many rows
+        times = []
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            oracle.next_states(state, action)
+            times.append(time.perf_counter() - t)
+        ms = min(times) / len(state) * 1e3
         oracle.close()
         out[name] = {"ms_per_row": ms, "s_per_decision_N1024_H2": ms * 2048 / 1e3}
         print(f"{name}: {ms:.3f} ms per row; N=1024, H=2: {ms * 2.048:.2f} s a decision")

@@ -38,6 +38,7 @@ FLAG_PATHS: dict[str, str] = {
     "policy": "policy.name",
     "dynamics": "dynamics.name",
     "planner": "planner.name",
+    "demos": "demos",
     "horizon": "planner.options.horizon",
     "trajectories": "planner.options.trajectories",
     "elites": "planner.options.elites",

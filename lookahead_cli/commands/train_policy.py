@@ -11,10 +11,11 @@ from ..stages.base import StageReport
 from ..stages.train import TrainPolicyConfig, resolve
 from ..stages.train import train_policy as train_stage
 from .common import Session, command
-from .options import FROM_SIMULATOR, field_option, flags
+from .options import FROM_SIMULATOR, as_str, field_option, flags
 
 StepsOpt = field_option(TrainPolicyConfig, "steps", "--steps")
 NumEnvsOpt = field_option(TrainPolicyConfig, "num_envs", "--num-envs")
+DemosOpt = field_option(TrainPolicyConfig, "demos", "--demos")
 ResumeOpt = Annotated[Optional[Path], typer.Option(
     "--resume", help="Continue this run directory from its last checkpoint.",
     show_default=False)]
@@ -25,6 +26,7 @@ def train_policy(
     session: Session,
     steps: StepsOpt = None,
     num_envs: NumEnvsOpt = None,
+    demos: DemosOpt = None,
     resume: ResumeOpt = None,
 ) -> StageReport:
     """Train a policy (and its value function) on a simulator.
@@ -32,5 +34,6 @@ def train_policy(
     --resume RUN_DIR continues a run from its last checkpoint with the run's own config;
     only --steps, the device, threads and transition settings may change.
     """
-    layers = session.layers(flags({"steps": steps, "num_envs": num_envs}))
+    layers = session.layers(flags({"steps": steps, "num_envs": num_envs,
+                                   "demos": as_str(demos)}))
     return train_stage(resolve(layers, resume), run_dir=session.run_dir, resume=resume)

@@ -50,7 +50,8 @@ class LookaheadPlanner(Planner):
         trajectories: ``N``, imagined trajectories per real state (>= 1).
         elites: ``E``, trajectories averaged for the action (1 <= E <= N).
         gamma: discount of the imagined rewards and of the bootstrap value.
-        bootstrap: ``"after_horizon"`` (``V(s_{H+1})``) or ``"last_step"`` (``V(s_H)``).
+        bootstrap: ``"after_horizon"`` (``V(s_{H+1})``), ``"last_step"`` (``V(s_H)``) or
+            ``"none"`` (rewards alone).
         autocast: ``"bf16"`` runs the networks under bfloat16 autocast; rewards, returns
             and the imagined states stay float32.
         device: where the planner computes.

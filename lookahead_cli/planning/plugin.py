@@ -31,11 +31,13 @@ class LookaheadOptions(Options):
         "policy's own discount when it declares one (a `gamma` property), else 0.99, PPO's gamma "
         "in IsaacGymEnvs (the value function was trained with it).",
     )
-    bootstrap: Literal["after_horizon", "last_step"] = Field(
+    bootstrap: Literal["after_horizon", "last_step", "none"] = Field(
         "after_horizon",
         description="State the value bootstraps on: after_horizon = V(s_{H+1}), the state "
         "after the H imagined steps (Hong et al. 2019; no reward counted twice); "
-        "last_step = V(s_H), as the paper's equation is printed.",
+        "last_step = V(s_H), as the paper's equation is printed; none = no value, the "
+        "imagined rewards alone (random-shooting MPC: a teacher whose policy only "
+        "proposes actions).",
     )
     exploration_std: float = Field(
         0.0, ge=0.0, description="Standard deviation of Gaussian noise added to every "

@@ -32,7 +32,7 @@ import torch
 
 from ..contracts import DynamicsModel, Policy, Task
 
-Bootstrap = Literal["after_horizon", "last_step"]
+Bootstrap = Literal["after_horizon", "last_step", "none"]
 Autocast = Literal["none", "bf16"]
 
 
@@ -188,7 +188,9 @@ class ImaginedRollout:
         dynamics: the deterministic model ``f(s, a)``.
         horizon: ``H``, imagined steps per trajectory (>= 1).
         gamma: discount of the imagined rewards and of the bootstrap value.
-        bootstrap: ``"after_horizon"`` (``V(s_{H+1})``) or ``"last_step"`` (``V(s_H)``).
+        bootstrap: ``"after_horizon"`` (``V(s_{H+1})``), ``"last_step"`` (``V(s_H)``) or
+            ``"none"`` (the imagined rewards alone: plain random-shooting MPC, for a
+            policy whose value is not trained).
         autocast: ``"bf16"`` runs the networks under bfloat16 autocast; rewards, returns
             and the imagined states stay float32.
         device: where the rollout computes.
@@ -211,7 +213,7 @@ class ImaginedRollout:
     ) -> None:
         if horizon < 1:
             raise ValueError(f"need H >= 1; got H={horizon}")
-        if bootstrap not in ("after_horizon", "last_step"):
+        if bootstrap not in ("after_horizon", "last_step", "none"):
             raise ValueError(f"unknown bootstrap {bootstrap!r}")
         if autocast not in ("none", "bf16"):
             raise ValueError(f"unknown autocast {autocast!r}")
@@ -309,11 +311,12 @@ class ImaginedRollout:
             discount *= self.gamma
             steps.append(action)
             s = s_next
-        if boot_value is None:
+        if boot_value is None and self.bootstrap != "none":
             with self._fp32():
                 obs = task.observe(s, g)
             _, value = self.policy.distribution_and_value(obs)
             boot_value = value.float().reshape(-1)
-        returns += discount * boot_value  # discount == gamma ** H here
+        if boot_value is not None:
+            returns += discount * boot_value  # discount == gamma ** H here
         returns = torch.nan_to_num(returns, nan=-torch.inf).view(batch, n)
         return RolloutResult(returns, tuple(steps))

@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from pydantic import Field
 
@@ -21,7 +22,7 @@ from .. import checks, layouts, runs, training
 from .. import config as cfgmod
 from ..config import CommandConfig, PolicyChoice, SimulatorChoice
 from ..console import err_console
-from ..contracts import CurriculumEnv, TrainingOutcome, VectorEnv
+from ..contracts import CurriculumEnv, Demonstrations, Task, TrainingOutcome, VectorEnv
 from ..errors import UserError
 from ..task.curriculum import GoalCurriculumOptions
 from .base import Layers, StageReport, finish_run, open_run, with_plugins
@@ -52,6 +53,14 @@ class TrainPolicyConfig(CommandConfig):
     )
     print_every_s: float = Field(30.0, gt=0, description="Seconds between progress lines "
                                  "when stderr is not a terminal (background runs).")
+    demos: Path | None = Field(
+        None, description="A transition dataset (HDF5) of a teacher, e.g. `collect "
+        "--dynamics-run` with the simulator-backed oracle, for a policy plugin that "
+        "learns from demonstrations (ppo: behaviour cloning before and during PPO, "
+        "policy.options.bc_*). Its layout must be the simulator's.",
+    )
+    max_demos: int = Field(200_000, gt=0, description="Use at most this many rows of "
+                           "--demos (the first ones).")
     curriculum: GoalCurriculumOptions = Field(
         default_factory=GoalCurriculumOptions, description="Goal curriculum for training "
         "(a simulator that offers it: goals near the object's orientation, widening as "
@@ -138,8 +147,10 @@ def train_policy(cfg: TrainPolicyConfig, run_dir: Path | None = None,
         _check_unchanged(saved, cfg)
         resume_from = training.find_resume_checkpoint(resume)
         start_step = training.checkpoint_step(resume_from)
-    # a simulator that cannot build its task fails here, before a run directory exists
-    resolved.factory("sim").make_task(resolved.options("sim"))
+    # a simulator that cannot build its task, or demonstrations that do not fit it, fail
+    # here, before a run directory exists
+    task = resolved.factory("sim").make_task(resolved.options("sim"))
+    demos = load_demonstrations(cfg, task, resolved.factory("policy"))
     old_manifest = _read_json(resume / "manifest.json") if resume is not None else {}
     run = open_run(COMMAND, resolved, run_dir,
                    tag=str(cfg.sim.options.get("object", cfg.sim.name)))
@@ -150,7 +161,9 @@ def train_policy(cfg: TrainPolicyConfig, run_dir: Path | None = None,
         err_console.print(f"resuming from {resume_from} at step {start_step}",
                           highlight=False, soft_wrap=True)
     try:
-        report = _train(run, resolved, cfg, resume_from, start_step)
+        if cfg.demos is not None:
+            run.add_input("demos", cfg.demos)
+        report = _train(run, resolved, cfg, resume_from, start_step, demos)
     except KeyboardInterrupt:
         run.write_manifest("interrupted")
         raise
@@ -173,6 +186,35 @@ def start_curriculum(env: VectorEnv, options: GoalCurriculumOptions, sim: str) -
     if not isinstance(env, CurriculumEnv):
         raise UserError(f"curriculum.enabled: simulator '{sim}' offers no goal curriculum")
     env.set_curriculum(options)
+
+
+def load_demonstrations(cfg: TrainPolicyConfig, task: Task,
+                        learner: Any) -> Demonstrations | None:
+    """The rows of ``cfg.demos`` for the policy plugin ``learner`` (``None``: no demos).
+
+    Raises:
+        UserError: the plugin does not learn from demonstrations, the file cannot be
+            read, or its layout differs from the task's (both layouts in the line).
+    """
+    if cfg.demos is None:
+        return None
+    if not learner.learns_from_demonstrations:
+        raise UserError(f"demos: policy plugin '{cfg.policy.name}' does not learn from "
+                        "demonstrations")
+    from ..data.reader import open_dataset
+
+    with open_dataset(cfg.demos, "demos") as ds:
+        layouts.require_match(layouts.FullLayout.of_task(task, cfg.sim.name),
+                              layouts.FullLayout.from_attrs(ds.attrs),
+                              f"simulator '{cfg.sim.name}'", f"demos {cfg.demos}")
+        rows = min(ds.num_transitions, cfg.max_demos)
+        if rows == 0:
+            raise UserError(f"demos: {cfg.demos} holds no transitions")
+        data = ds.read(0, rows, ("state", "goal", "action"))
+    return Demonstrations(np.asarray(data["state"], np.float32),
+                          np.asarray(data["goal"], np.float32),
+                          np.clip(np.asarray(data["action"], np.float32), -1.0, 1.0),
+                          str(cfg.demos))
 
 
 def training_config_of(path: Path) -> dict[str, Any]:
@@ -201,7 +243,8 @@ def _transitions_path(run: runs.RunDir, cfg: TrainPolicyConfig, start_step: int)
 
 
 def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
-           resume_from: Path | None, start_step: int) -> dict[str, Any]:
+           resume_from: Path | None, start_step: int,
+           demos: Demonstrations | None) -> dict[str, Any]:
     device = runs.resolve_device(cfg.device)
     if cfg.torch_threads:
         torch.set_num_threads(cfg.torch_threads)
@@ -226,6 +269,7 @@ def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
             start_curriculum(env, cfg.curriculum, cfg.sim.name)
         ctx = training.make_context(run, cfg.steps, device, cfg.seed, resume_from, monitor,
                                     stop, sink)
+        ctx.demonstrations = demos
         policy = checks.call(checks.label_of(pol_factory), "train()", pol_factory.train,
                              env, pol_opts, ctx)
         policy.save(run.file("policy"))

@@ -4,6 +4,7 @@ Losses follow rl_games' ``a2c_continuous`` (which trains IsaacGymEnvs' in-hand t
 ``loss = L_clip + critic_coef * 0.5 * L_value - entropy_coef * H + bounds_coef * L_bound``,
 with value clipping, advantages standardised over the rollout, value targets in the
 running-normalised space and the KL-adaptive learning rate updated once per mini-epoch.
+With demonstrations, ``+ w_k * L_bc`` (:mod:`.demos`, DAPG's decaying cloning term).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import torch
 from torch import nn
 
 from .config import PPOOptions
+from .demos import DemoSet, cloning_loss
 from .modules import ActorCritic
 from .storage import RolloutStorage
 
@@ -143,11 +145,18 @@ class PPO:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
 
-    def update(self, storage: RolloutStorage) -> dict[str, float]:
+    def update(self, storage: RolloutStorage, demos: DemoSet | None = None,
+               bc_weight: float = 0.0) -> dict[str, float]:
         """Mini-epochs of mini-batch updates on a full rollout (returns computed).
 
+        Args:
+            storage: the rollout.
+            demos: demonstrations for the cloning term (``None``: plain PPO).
+            bc_weight: the cloning term's weight this iteration (0: not computed).
+
         Returns:
-            Mean losses, KL, entropy, clip fraction, learning rate and action std.
+            Mean losses, KL, entropy, clip fraction, learning rate and action std (and
+            ``bc_loss``, ``bc_weight`` with demonstrations).
 
         Raises:
             NonFiniteLoss: before applying a step whose loss or gradient is not finite.
@@ -166,6 +175,9 @@ class PPO:
         values_n = model.normalize_value_target(values)
         sums = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "bounds_loss": 0.0,
                 "kl": 0.0, "clip_fraction": 0.0, "grad_norm": 0.0}
+        cloning = demos is not None and bc_weight > 0
+        if cloning:
+            sums["bc_loss"] = 0.0
         count = 0
         for _epoch in range(o.mini_epochs):
             kls: list[float] = []
@@ -180,6 +192,11 @@ class PPO:
                 b_loss = bounds_loss(mu) if o.bounds_loss_coef > 0 else mu.new_zeros(())
                 loss = (a_loss + o.critic_coef * 0.5 * c_loss - o.entropy_coef * entropy
                         + o.bounds_loss_coef * b_loss)
+                if cloning and demos is not None:
+                    bc_loss = cloning_loss(model, *demos.sample(self.generator,
+                                                                o.bc_batch_size))
+                    loss = loss + bc_weight * bc_loss
+                    sums["bc_loss"] += float(bc_loss.detach())
                 if not torch.isfinite(loss):
                     raise NonFiniteLoss("loss", float(loss.detach()))
                 self.optimizer.zero_grad(set_to_none=True)
@@ -209,4 +226,6 @@ class PPO:
         out = {k: v / max(count, 1) for k, v in sums.items()}
         out["learning_rate"] = self.lr
         out["action_std"] = float(storage.log_std.exp().mean())
+        if cloning:
+            out["bc_weight"] = bc_weight
         return out

@@ -140,6 +140,28 @@ class PPOOptions(Options):
     normalize_advantage: bool = Field(True, description="Standardise advantages over each "
                                       "rollout. Source: IsaacGymEnvs normalize_advantage.")
 
+    # -- demonstrations (train-policy --demos) -------------------------------------------
+    bc_coef: float = Field(
+        0.5, ge=0, description="Weight of the behaviour-cloning term mean((mu - a_demo)^2) "
+        "added to PPO's loss at the first iteration (with --demos; DAPG's lambda_0). 0 "
+        "keeps only the pretraining.",
+    )
+    bc_decay: float = Field(
+        0.995, gt=0, le=1, description="The cloning weight is multiplied by this every "
+        "iteration (DAPG's lambda_1, 0.95-0.99 there at far larger batches): 0.995 halves "
+        "it every 138 iterations.",
+    )
+    bc_pretrain_epochs: int = Field(
+        20, ge=0, description="Passes over the demonstrations fitting the policy's mean "
+        "to them before the first rollout (not on --resume).",
+    )
+    bc_batch_size: int = Field(512, gt=0, description="Demonstration rows per cloning "
+                               "mini-batch (pretraining and each PPO mini-batch).")
+    bc_pretrain_std: float | None = Field(
+        None, gt=0, description="Pull the policy's std towards this while pretraining "
+        "(None: leave it at init_std, so PPO explores around the cloned mean).",
+    )
+
     # -- bookkeeping --------------------------------------------------------------------
     games_to_track: int = Field(100, gt=0, description="Finished episodes averaged in the "
                                 "logged episode statistics (rl_games games_to_track 100).")

@@ -25,6 +25,7 @@ from lookahead_cli.errors import UserError
 from . import checkpoint as ckpt
 from .algorithm import PPO, NonFiniteLoss
 from .config import PPOOptions
+from .demos import DemoSet, cloning_weight, pretrain
 from .modules import ActorCritic
 from .storage import RolloutStorage
 
@@ -146,6 +147,8 @@ class OnPolicyRunner:
         self.sim_seconds = 0.0
         # per group of copies: how to index its rows in numpy and in torch (row_groups)
         self.groups: list[tuple[Any, Any]] = []
+        self.demos = (DemoSet(ctx.demonstrations, self.task, self.device)
+                      if ctx.demonstrations is not None else None)
 
     # -- helpers ------------------------------------------------------------------------
 
@@ -228,6 +231,9 @@ class OnPolicyRunner:
         obs = self._observe(state, goal)
         if opt.normalize_input and ctx.resume_from is None:
             model.obs_norm.update(obs)
+        if ctx.resume_from is None and self.demos is not None and opt.bc_pretrain_epochs > 0:
+            ctx.log(0, {**pretrain(model, self.demos, opt, self.generator),
+                        "demonstrations": float(len(self.demos))})
         self.groups = [self._selector(np.asarray(g, dtype=np.int64))
                        for g in env.row_groups(opt.step_groups)]
         per_iter = opt.horizon_length * env.num_envs
@@ -252,7 +258,8 @@ class OnPolicyRunner:
             if opt.normalize_input:
                 model.obs_norm.update(torch.cat(seen))
             try:
-                metrics = self.ppo.update(self.storage)
+                metrics = self.ppo.update(self.storage, self.demos,
+                                          cloning_weight(opt, self.iteration))
             except NonFiniteLoss as exc:
                 raise self._diverged(exc) from exc
             self.step += per_iter

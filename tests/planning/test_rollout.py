@@ -159,3 +159,19 @@ def test_the_planner_passes_exploration_noise_to_its_sampling():
                                    exploration_std=std)
         spread[std] = planner.plan_details(state, goal).first_actions.std().item()
     assert spread[0.8] > 2 * spread[0.0]
+
+
+def test_no_bootstrap_scores_the_imagined_rewards_alone():
+    task, dynamics = PointTask(1), PointDynamics(1)
+    # V = 2 * -|goal - pos|^2 + 5: a value that would change every return
+    policy = GaussianPolicy(1, value_weight=2.0, value_bias=5.0)
+    state, goal = torch.tensor([[0.0, 0.0]]), torch.tensor([[1.0]])
+    seqs = torch.tensor([[[[4.0], [0.0]], [[0.2], [0.2]]]])
+    returns = {}
+    for mode in ("none", "after_horizon"):
+        rollout = ImaginedRollout(task, policy, dynamics, horizon=2, gamma=0.5,
+                                  bootstrap=mode, autocast="none", device=torch.device("cpu"))
+        returns[mode] = rollout.evaluate_action_sequences(state, goal, seqs)
+    torch.testing.assert_close(returns["none"],
+                               torch.tensor([[-0.25 + 0.5 * -0.25, -0.81 + 0.5 * -0.64]]))
+    assert not torch.allclose(returns["none"], returns["after_horizon"])
