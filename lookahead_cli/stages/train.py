@@ -32,6 +32,9 @@ COMMAND = "train-policy"
 #: Fields a resumed run may change; any other difference from the run's config is refused.
 RESUMABLE_CHANGES = {"steps", "device", "torch_threads", "keep_transitions",
                      "max_transitions", "print_every_s"}
+#: Curriculum fields a resumed run may change (its pace, not its goal families): the
+#: curriculum continues from the checkpoint's stage and width under the new bars.
+RESUMABLE_CURRICULUM = {"promote_at", "demote_at", "window", "angle_step"}
 
 
 class TrainPolicyConfig(CommandConfig):
@@ -78,13 +81,18 @@ def _resume_config(resume: Path, run_dir: Path | None) -> Path:
 
 def _check_unchanged(saved: dict[str, Any], cfg: TrainPolicyConfig) -> None:
     new = cfg.model_dump(mode="json")
-    for key, value in new.items():
-        if key in RESUMABLE_CHANGES or key not in saved:
-            continue
-        if saved[key] != value:
+    allowed = ", ".join([*sorted(RESUMABLE_CHANGES),
+                         *(f"curriculum.{k}" for k in sorted(RESUMABLE_CURRICULUM))])
+    pairs = [(key, saved[key], value) for key, value in new.items()
+             if key not in RESUMABLE_CHANGES and key in saved and key != "curriculum"]
+    old_cur, new_cur = saved.get("curriculum") or {}, new["curriculum"]
+    pairs += [(f"curriculum.{key}", old_cur[key], value) for key, value in new_cur.items()
+              if key not in RESUMABLE_CURRICULUM and key in old_cur]
+    for key, old, value in pairs:
+        if old != value:
             raise UserError(f"--resume: '{key}' differs from the run's config "
-                            f"({saved[key]!r} -> {value!r}); a resumed run keeps its config "
-                            f"except {', '.join(sorted(RESUMABLE_CHANGES))}")
+                            f"({old!r} -> {value!r}); a resumed run keeps its config "
+                            f"except {allowed}")
 
 
 def _markdown(report: dict[str, Any]) -> str:

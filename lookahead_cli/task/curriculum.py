@@ -59,15 +59,24 @@ class GoalCurriculumOptions(Options):
         0.6, gt=0, le=1, description="Share of goals reached, over the last `window` "
         "goals, at which max_angle widens (or, at pi, the next stage starts).",
     )
+    demote_at: float | None = Field(
+        None, ge=0, lt=1, description="Share of goals reached, over a full window, below "
+        "which max_angle narrows by angle_step again (never below the stage's "
+        "start_angle; stages are never left backwards). None: never narrows. With a lower "
+        "promote_at it lets the curriculum track the policy instead of waiting at a bar.",
+    )
     window: int = Field(
         256, gt=0, description="Goal outcomes (reached, or abandoned when an episode "
-        "ended) the share is computed over; the window restarts after a promotion.",
+        "ended) the share is computed over; the window restarts after a promotion or "
+        "demotion.",
     )
 
     @model_validator(mode="after")
     def _check(self) -> GoalCurriculumOptions:
         if self.min_angle >= self.start_angle:
             raise ValueError("curriculum.min_angle must be below start_angle")
+        if self.demote_at is not None and self.demote_at >= self.promote_at:
+            raise ValueError("curriculum.demote_at must be below promote_at")
         return self
 
 
@@ -100,6 +109,7 @@ class GoalCurriculum:
         self.stage_index = 0
         self.max_angle = options.start_angle
         self.promotions = 0
+        self.demotions = 0
         self._outcomes: deque[bool] = deque(maxlen=options.window)
         self.goals_seen = 0
 
@@ -132,8 +142,17 @@ class GoalCurriculum:
         self._outcomes.extend([True] * int(reached) + [False] * int(abandoned))
         self.goals_seen += int(reached) + int(abandoned)
         o = self.options
-        if (self.finished or len(self._outcomes) < o.window
-                or self.success_share < o.promote_at):
+        if self.finished or len(self._outcomes) < o.window:
+            return False
+        if o.demote_at is not None and self.success_share < o.demote_at:
+            if self.max_angle <= o.start_angle + 1e-9:  # already at the stage's start
+                return False
+            narrower = self.max_angle - o.angle_step
+            self.max_angle = o.start_angle if narrower < o.start_angle + 1e-9 else narrower
+            self.demotions += 1
+            self._outcomes.clear()
+            return True
+        if self.success_share < o.promote_at:
             return False
         if self.max_angle >= math.pi:
             self.stage_index += 1
@@ -153,7 +172,8 @@ class GoalCurriculum:
     def state_dict(self) -> dict[str, Any]:
         """JSON-friendly state, for checkpoints."""
         return {"stage_index": self.stage_index, "max_angle": self.max_angle,
-                "promotions": self.promotions, "goals_seen": self.goals_seen,
+                "promotions": self.promotions, "demotions": self.demotions,
+                "goals_seen": self.goals_seen,
                 "outcomes": [bool(v) for v in self._outcomes]}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -165,6 +185,7 @@ class GoalCurriculum:
         self.stage_index = stage
         self.max_angle = float(state["max_angle"])
         self.promotions = int(state["promotions"])
+        self.demotions = int(state.get("demotions", 0))
         self.goals_seen = int(state["goals_seen"])
         self._outcomes.clear()
         self._outcomes.extend(bool(v) for v in state["outcomes"])

@@ -229,3 +229,19 @@ def test_train_policy_on_the_pybullet_hand_tiny(tmp_path, actuation, state_size)
     with TransitionDataset(run / "transitions.h5") as ds:
         assert ds.layout.size == state_size and ds.attrs["actuation"] == actuation
         assert ds.attrs["num_transitions"] == 256
+
+
+def test_resume_may_change_the_curriculums_pace_but_not_its_goals():
+    from lookahead_cli.errors import UserError
+    from lookahead_cli.stages.train import TrainPolicyConfig, _check_unchanged
+
+    saved = TrainPolicyConfig.model_validate(
+        {"curriculum": {"enabled": True, "promote_at": 0.6}}).model_dump(mode="json")
+    paced = TrainPolicyConfig.model_validate(
+        {"curriculum": {"enabled": True, "promote_at": 0.45, "demote_at": 0.25},
+         "steps": 10})
+    _check_unchanged(saved, paced)  # the bars and the budget may change
+    for changed, key in (({"enabled": True, "stages": ["yaw"]}, "curriculum.stages"),
+                         ({"enabled": False}, "curriculum.enabled")):
+        with pytest.raises(UserError, match=f"'{key}' differs"):
+            _check_unchanged(saved, TrainPolicyConfig.model_validate({"curriculum": changed}))

@@ -33,6 +33,23 @@ def test_promotes_only_on_a_full_window_above_the_threshold() -> None:
     assert c.promotions == 1
 
 
+def test_demotes_on_a_full_window_below_demote_at_but_not_below_the_start() -> None:
+    c = _curriculum(window=10, promote_at=0.5, demote_at=0.2, start_angle=0.4,
+                    angle_step=0.2)
+    assert c.record(reached=6, abandoned=4)  # share 0.6: promoted to 0.6
+    assert not c.record(reached=1, abandoned=5)  # window not full yet
+    assert c.record(reached=0, abandoned=4)  # full, share 0.1 < 0.2: narrowed
+    assert c.level.max_angle == pytest.approx(0.4) and c.demotions == 1
+    assert math.isnan(c.success_share)  # the window restarts
+    # at the stage's start angle it stays put, and between the two bars nothing changes
+    assert not c.record(reached=0, abandoned=10)
+    assert c.level.max_angle == pytest.approx(0.4) and c.demotions == 1
+    assert not c.record(reached=3, abandoned=7)  # share 0.3
+    assert c.state_dict()["demotions"] == 1
+    with pytest.raises(ValueError, match="demote_at"):
+        GoalCurriculumOptions(promote_at=0.4, demote_at=0.4)
+
+
 def test_stages_follow_each_other_and_stop_at_the_last() -> None:
     c = _curriculum(window=1, promote_at=1.0, start_angle=3.0, angle_step=1.0,
                     stages=["yaw", "any"])
