@@ -2,11 +2,11 @@
 
 :func:`raw_steps_per_s` builds the same model as the environment (same MJCF, object,
 actuators and physics options) and times what one control step needs and nothing else:
-the controls (the servos' ramped setpoint velocities, the tendon motor positions), one
-``mj_step`` of all substeps per copy, and the state reads (``qpos``, ``qvel``, the servo
-setpoints). When an object falls it is put back on the palm with plain writes, so the
-loop keeps simulating contacts as the environment does. No episode logic, no reward, no
-goals, no state rows, no pipes.
+the controls (the servos' ramped setpoint velocities, the tendon motor positions, the
+velocity feed-forward when on), one ``mj_step`` of all substeps per copy, and the state
+reads (``qpos``, ``qvel``, the servo setpoints). When an object falls it is put back on
+the palm with plain writes, so the loop keeps simulating contacts as the environment
+does. No episode logic, no reward, no goals, no state rows, no pipes.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def raw_steps_per_s(options: MuJoCoOptions, num_envs: int, actions: np.ndarray,
     for d in datas:
         d.qpos[p:p + 7] = spawn
         mujoco.mj_forward(m, d)
-    act, syn = scene.servo_act, scene.synergy
+    act, syn, ff, nt = scene.servo_act, scene.synergy, scene.feedforward, scene.num_tendons
     rest, fall2 = scene.geometry.half_height, o.task.fall_distance ** 2
     step, n = mujoco.mj_step, o.substeps
     ctrl = np.zeros(m.nu)
@@ -57,7 +57,9 @@ def raw_steps_per_s(options: MuJoCoOptions, num_envs: int, actions: np.ndarray,
             setpoint = d.act[act]
             ctrl[:npos] = np.clip(target - setpoint, -vstep, vstep) / dt
             if syn is not None:
-                ctrl[npos:] = syn.motor_positions((a[npos:] + 1.0) * 0.5)
+                ctrl[npos:npos + nt] = syn.motor_positions((a[npos:] + 1.0) * 0.5)
+            if len(ff):
+                ctrl[ff] = ctrl[:npos]
             d.ctrl[:] = ctrl
             step(m, d, n)
             qpos = d.qpos.copy()

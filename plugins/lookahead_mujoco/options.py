@@ -98,7 +98,25 @@ class MuJoCoOptions(HandOptions):
         "the palm and the fingers).",
     )
     wrist_kv: float = Field(
-        1.0, ge=0, description="Damping (N m s/rad) of the wrist flexion servo.",
+        4.0, ge=0, description="Damping (N m s/rad) of the wrist flexion servo: about 2.6 "
+        "times critical for the wrist's reflected inertia, so that the palm does not overshoot "
+        "its ramp after each reversal (at 1.0, 0.65 of critical, MuJoCo dropped the cube 4x "
+        "as often as PyBullet under fresh random actions; at 4.0 1.5x: docs/simulator.md, "
+        "Fall rate). The wrist trails its ramp by kv / kp x 2 rad/s = 0.04 rad.",
+    )
+    servo_dampratio: float | None = Field(
+        None, gt=0, description="When set, every servo's damping is this ratio of critical "
+        "damping for its joint's reflected inertia at qpos0 (MuJoCo's dampratio), instead "
+        "of position_kv and wrist_kv. 2.0 drops the cube about as often as wrist_kv 4, but "
+        "the oracle's error grows past its test's bound (docs/simulator.md, Fall rate).",
+    )
+    velocity_feedforward: bool = Field(
+        False, description="Feed the servo ramp's velocity forward: a second actuator on "
+        "each servo joint with the servo's kv as gain, fed the ramp's velocity, so that the "
+        "force is kp (s - q) + kv (ds/dt - dq/dt) instead of kp (s - q) - kv dq/dt, within "
+        "the same force limit (on the joint's total). It removes the trail of kv / kp x "
+        "ramp speed, but the force steps at each ramp reversal drop the cube more often, "
+        "hence off (docs/simulator.md, Fall rate).",
     )
     # ------------------------------------------------------------------ tendons
     tendon_joint_damping: float = Field(

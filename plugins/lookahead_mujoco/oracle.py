@@ -34,11 +34,7 @@ class MuJoCoOracle:
         self._scene = build_model(options)
         self._physics: MuJoCoPhysics | None = None
         self._prev = build_task(options).layout.slice("prev_action")
-        m = self._scene.model
-        ids = [m.actuator(i).id for i in range(m.nu)][:len(self._scene.servo_joints)]
-        # position actuator: gain kp, bias (0, -kp, -kv)
-        self._lag = np.array([-m.actuator_biasprm[i, 2] / m.actuator_gainprm[i, 0]
-                              for i in ids])
+        self._lag = self._scene.servo_lag
 
     def _physics_for(self, rows: int) -> MuJoCoPhysics:
         if self._physics is None or len(self._physics.datas) < rows:
@@ -62,7 +58,8 @@ class MuJoCoOracle:
         if physics.angular:  # the state's angular velocity is in the world frame
             d.qvel[v + 3:v + 6] = rotation_matrix(quat).T @ row[base + 10:base + 13]
         # the servo's setpoint is not in the state: take the one that holds the joint at
-        # its velocity, kp (s - q) = kv qdot (a servo tracking its ramp, inertia aside)
+        # its velocity, kp (s - q) = kv qdot (a servo tracking its ramp, inertia aside;
+        # s = q with the velocity feed-forward)
         k = physics.pos_local
         physics.setpoint[i] = np.clip(row[:n][k] + self._lag * row[n:2 * n][k],
                                       physics.lower[k], physics.upper[k])

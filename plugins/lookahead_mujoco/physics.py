@@ -85,8 +85,9 @@ class MuJoCoPhysics:
 
     def controls(self, rows: np.ndarray, action: np.ndarray) -> np.ndarray:
         """``ctrl`` rows of one control step: each servo's setpoint velocity (the target
-        reached within the step, at most ``max_joint_velocity``) and, under-actuated,
-        the tendon motor positions."""
+        reached within the step, at most ``max_joint_velocity``), under-actuated the
+        tendon motor positions, and with ``velocity_feedforward`` the servos' velocities
+        again for their feed-forward actuators."""
         npos = self._nservo
         target = self._mid + action[:, :npos] * self._half
         delta = np.clip(target - self.setpoint[rows], -self._vstep, self._vstep)
@@ -94,7 +95,10 @@ class MuJoCoPhysics:
         ctrl[:, :npos] = delta / self._dt
         syn = self.scene.synergy
         if syn is not None:
-            ctrl[:, npos:] = syn.motor_positions((action[:, npos:] + 1.0) * 0.5)
+            ctrl[:, npos:npos + self.scene.num_tendons] = syn.motor_positions(
+                (action[:, npos:] + 1.0) * 0.5)
+        if len(self.scene.feedforward):
+            ctrl[:, self.scene.feedforward] = ctrl[:, :npos]
         return ctrl
 
     def step(self, rows: np.ndarray, action: np.ndarray, out: np.ndarray) -> None:

@@ -8,7 +8,10 @@ and the actuators:
 - full actuation: one integrated-velocity servo per actuated joint. Its setpoint moves
   toward the commanded target at no more than ``max_joint_velocity`` (the facts' 2 rad/s,
   which PyBullet's motors enforce as their velocity limit) and the joint is pulled to the
-  setpoint with ``kp``/``kv`` under the force limit (1 N m fingers, 20 N m wrist);
+  setpoint with ``kp``/``kv`` under the force limit (1 N m fingers, 20 N m wrist). With
+  ``velocity_feedforward`` a second actuator on the joint (gain ``kv``, no bias) takes
+  the same control, the ramp's velocity, so the force is ``kp (s - q) + kv (ds/dt -
+  dq/dt)``, and the force limit applies to the joint's total;
 - under actuation: the same servos on wrist flexion and thumb abduction, and the adaptive
   synergy law (:mod:`lookahead_rh8d.synergy`) in MuJoCo's own terms: one fixed tendon per
   actuator, length ``L = sum_i R_i q_i``, pulled by a position actuator with stiffness
@@ -67,6 +70,11 @@ class Scene:
         servo_act: act addresses of their servos' setpoints.
         num_tendons: tendon actuators (after the servos in ``ctrl``).
         synergy: the tendon law (under actuation) or ``None``.
+        feedforward: ``ctrl`` indices of the servos' velocity feed-forward actuators, in
+            servo order (after the tendons; empty without ``velocity_feedforward``): each
+            takes the same control as its servo.
+        servo_lag: per servo, how far its setpoint leads a joint that follows it at
+            constant speed, per rad/s (``kv / kp`` without feed-forward, 0 with it).
     """
 
     model: mujoco.MjModel
@@ -79,6 +87,8 @@ class Scene:
     servo_act: np.ndarray
     num_tendons: int
     synergy: AdaptiveSynergy | None
+    feedforward: np.ndarray
+    servo_lag: np.ndarray
 
 
 def _first(current, value: float):
@@ -111,15 +121,61 @@ def _add_object(spec: mujoco.MjSpec, o: MuJoCoOptions, geo: objects.ObjectGeomet
 
 
 def _servo(spec: mujoco.MjSpec, joint: str, kp: float, kv: float, force: float,
-           vmax: float, lower: float, upper: float) -> None:
+           vmax: float, lower: float, upper: float, dampratio: float | None = None) -> None:
     act = spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    act.set_to_intvelocity(kp=kp, kv=kv)
+    if dampratio is None:
+        act.set_to_intvelocity(kp=kp, kv=kv)
+    else:
+        act.set_to_intvelocity(kp=kp, dampratio=dampratio)
     act.actlimited = True
     act.actrange = [lower, upper]
     act.ctrllimited = True
     act.ctrlrange = [-vmax, vmax]
     act.forcelimited = True
     act.forcerange = [-force, force]
+
+
+def _feedforward(spec: mujoco.MjSpec, joint: str, force: float, vmax: float) -> None:
+    """The servo's velocity feed-forward: force ``kv x ctrl`` (ctrl: the ramp's velocity;
+    :func:`_feedforward_and_lag` sets the gain to the servo's compiled ``kv``), and the
+    servo's force limit repeated on the joint's total actuator force."""
+    act = spec.add_actuator(name=f"{joint}_feedforward", target=joint,
+                            trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.gainprm[0] = 0.0
+    act.biastype = mujoco.mjtBias.mjBIAS_NONE
+    act.ctrllimited = True
+    act.ctrlrange = [-vmax, vmax]
+    target = spec.joint(joint)
+    target.actfrclimited = True
+    target.actfrcrange = [-force, force]
+
+
+def _servo_gains(o: MuJoCoOptions, joint: str) -> tuple[float, float, float]:
+    """``(kp, kv, force limit)`` of the servo on ``joint`` as the options give them."""
+    if joint == "wrist_flexion":
+        return o.wrist_kp, o.wrist_kv, o.wrist_force
+    return o.position_kp, o.position_kv, o.finger_force
+
+
+def _feedforward_and_lag(model: mujoco.MjModel, servos: list[str],
+                    feedforward: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled servos' velocity feed-forward actuators (their gains set to the
+    servos' ``kv``, which MuJoCo computes from a damping ratio) and the servos' lags.
+
+    Returns:
+        ``(feed-forward actuator ids, lag per rad/s)``: an integrated-velocity servo's
+        force is ``kp (s - q) - kv dq/dt`` (gain ``kp``, bias ``(0, -kp, -kv)``), so a
+        joint following it at constant speed trails its setpoint by ``kv / kp`` per
+        rad/s; with the feed-forward it does not trail.
+    """
+    ids = np.array([model.actuator(n).id for n in servos], dtype=int)
+    kp, kv = model.actuator_gainprm[ids, 0], -model.actuator_biasprm[ids, 2]
+    if not feedforward:
+        return np.zeros(0, dtype=int), kv / kp
+    ff = np.array([model.actuator(f"{n}_feedforward").id for n in servos], dtype=int)
+    model.actuator_gainprm[ff, 0] = kv
+    return ff, np.zeros(len(ids))
 
 
 def build_model(options: MuJoCoOptions) -> Scene:
@@ -160,11 +216,9 @@ def build_model(options: MuJoCoOptions) -> Scene:
     servo_names = UNDER_POSITION_JOINTS if under else rh8d.ACTUATED_JOINTS
     for name in servo_names:
         k = rh8d.ACTUATED_JOINTS.index(name)
-        wrist = name == "wrist_flexion"
-        _servo(spec, name, o.wrist_kp if wrist else o.position_kp,
-               o.wrist_kv if wrist else o.position_kv,
-               o.wrist_force if wrist else o.finger_force, o.max_joint_velocity,
-               lower[k], upper[k])
+        kp, kv, force = _servo_gains(o, name)
+        _servo(spec, name, kp, kv, force, o.max_joint_velocity, lower[k], upper[k],
+               o.servo_dampratio)
     if synergy is not None:
         for t, joints in enumerate(TENDONS):
             tendon = spec.add_tendon(name=f"tendon{t}")
@@ -178,11 +232,15 @@ def build_model(options: MuJoCoOptions) -> Scene:
             act.ctrlrange = [0.0, float(synergy.theta_max[t])]
             act.forcelimited = True
             act.forcerange = [0.0, 1e6]
+    if o.velocity_feedforward:
+        for name in servo_names:
+            _feedforward(spec, name, _servo_gains(o, name)[2], o.max_joint_velocity)
     model = spec.compile()
     qpos = np.array([model.joint(n).qposadr[0] for n in rh8d.ACTUATED_JOINTS])
     dof = np.array([model.joint(n).dofadr[0] for n in rh8d.ACTUATED_JOINTS])
     servo_act = np.array([model.actuator_actadr[model.actuator(n).id] for n in servo_names])
+    feedforward, lag = _feedforward_and_lag(model, list(servo_names), o.velocity_feedforward)
     return Scene(model, geo, qpos, dof, int(model.joint(OBJECT).qposadr[0]),
                  int(model.joint(OBJECT).dofadr[0]),
                  np.array([rh8d.ACTUATED_JOINTS.index(n) for n in servo_names]),
-                 servo_act, len(TENDONS) if under else 0, synergy)
+                 servo_act, len(TENDONS) if under else 0, synergy, feedforward, lag)
