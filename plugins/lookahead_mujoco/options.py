@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Literal
 
 from lookahead_rh8d.options import HandOptions
-from pydantic import Field
+from pydantic import Field, model_validator
 
 
 class MuJoCoOptions(HandOptions):
@@ -120,7 +120,39 @@ class MuJoCoOptions(HandOptions):
     )
     # ------------------------------------------------------------------ tendons
     tendon_joint_damping: float = Field(
-        0.03, ge=0, description="Damping (N m s/rad) of the tendon-driven joints (under "
-        "actuation), which settle a free finger at the synergy law's equilibrium; PyBullet "
-        "limits their speed to 6 rad/s instead.",
+        0.02, ge=0, description="Linear damping (N m s/rad) of the tendon-driven joints "
+        "(under actuation), which settles a free finger at the synergy law's equilibrium; "
+        "with tendon_joint_quadratic_damping it stands in for PyBullet's 6 rad/s cap on "
+        "these joints (0.03 alone, the earlier default, let a fresh command close a finger "
+        "at ~20 rad/s: docs/simulator.md, Fall rate).",
     )
+    tendon_joint_quadratic_damping: float = Field(
+        0.004, ge=0, description="Quadratic damping (N m s^2/rad^2) of the tendon-driven "
+        "joints, a force c2 v |v| on top of the linear tendon_joint_damping (MuJoCo 4's "
+        "damping polynomial): it brakes the fast first steps of a fresh tendon command, as "
+        "PyBullet's 6 rad/s cap does, and barely touches slow motion; it adds no state "
+        "(docs/simulator.md, Fall rate).",
+    )
+    tendon_timeconst: float = Field(
+        0.0, ge=0, description="When > 0, the tendon motors follow their commands through "
+        "a first-order filter with this time constant (s; MuJoCo's filterexact dynamics), so "
+        "a fresh command does not pull a finger shut within one step. 0: the motor is at its "
+        "command at once. Off: as with tendon_ramp_time, the oracle cannot see the "
+        "filter's state (docs/simulator.md, Fall rate).",
+    )
+    tendon_ramp_time: float = Field(
+        0.0, ge=0, description="When > 0, each tendon motor ramps toward its command at no "
+        "more than a full closure's travel in this many seconds (integrated-velocity "
+        "dynamics, as the position servos' ramp), which bounds the tendon-driven joints' "
+        "speed as PyBullet's tendon_max_joint_velocity does. 0: no ramp. At 0.2 s (with "
+        "tendon_joint_damping 0.02, no quadratic damping) the fall rates match PyBullet's "
+        "best, but the ramp's position is state the task's state lacks and the oracle's "
+        "estimate of it misses its test's bound, hence off (docs/simulator.md, Fall rate).",
+    )
+
+    @model_validator(mode="after")
+    def _one_tendon_drive(self) -> MuJoCoOptions:
+        """A tendon motor is either filtered or ramped, not both."""
+        if self.tendon_timeconst > 0 and self.tendon_ramp_time > 0:
+            raise ValueError("set at most one of tendon_timeconst and tendon_ramp_time")
+        return self

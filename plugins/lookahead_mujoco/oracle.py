@@ -4,11 +4,12 @@ Each row gets its own ``MjData``, reset from scratch (``mj_resetData``: no warm 
 contact carried over) and set from the state alone: joint positions and velocities, the
 object's pose and linear velocity (and angular velocity when the state holds it, else
 zero), the servos' setpoints where the servo equation puts them for the state's joint
-velocities. Then the action's controls and one control step for all rows together
+velocities, filtered or ramped tendon motors where they hold the fingers at their velocities. Then
+the action's controls and one control step for all rows together
 (``MuJoCoPhysics.step``), and the states read back with ``prev_action`` set to the
 action. What the state leaves out (the object's angular velocity in the paper's state,
-the servos' true setpoints, the solver's warm start) is where the oracle differs from
-the environment it mimics.
+the servos' and tendon motors' true positions, the solver's warm start) is where the
+oracle differs from the environment it mimics.
 """
 
 from __future__ import annotations
@@ -64,6 +65,9 @@ class MuJoCoOracle:
         physics.setpoint[i] = np.clip(row[:n][k] + self._lag * row[n:2 * n][k],
                                       physics.lower[k], physics.upper[k])
         d.act[sc.servo_act] = physics.setpoint[i]
+        # filtered or ramped tendon motors: where they hold the fingers at the state's
+        # positions and velocities
+        physics.hold_tendons(i, row[:n], row[n:2 * n])
         mujoco.mj_forward(m, d)
 
     def next_states(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:

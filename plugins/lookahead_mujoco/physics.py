@@ -15,9 +15,11 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from lookahead_rh8d import rh8d
+from lookahead_rh8d.actuation import TENDONS
 
 from .options import MuJoCoOptions
-from .scene import Scene, build_model
+from .scene import Scene, build_model, holding_motor_positions
 
 #: Where renders show the goal orientation, and what the camera looks at (as PyBullet).
 GOAL_DISPLAY = (0.0, 0.085, 0.085)
@@ -58,7 +60,6 @@ class MuJoCoPhysics:
         self.scene = scene or build_model(options)
         self.model = m = self.scene.model
         self.datas = [mujoco.MjData(m) for _ in range(count)]
-        from lookahead_rh8d import rh8d
 
         lower, upper = rh8d.joint_limits()
         self.lower, self.upper = np.asarray(lower), np.asarray(upper)
@@ -75,6 +76,10 @@ class MuJoCoPhysics:
         self._nu = m.nu
         # per-copy mirrors of the servo setpoints (the actuators' act), updated each step
         self.setpoint = np.zeros((count, self._nservo))
+        # and of the tendon motors' positions when they are actuator state
+        self.motor = np.zeros((count, len(self.scene.tendon_act)))
+        self.tendon_joints = np.array([rh8d.ACTUATED_JOINTS.index(n)
+                                       for t in TENDONS for n in t], dtype=int)
         self._qpos = np.zeros((count, m.nq))
         self._qvel = np.zeros((count, m.nv))
         self._renderer: mujoco.Renderer | None = None
@@ -86,7 +91,8 @@ class MuJoCoPhysics:
     def controls(self, rows: np.ndarray, action: np.ndarray) -> np.ndarray:
         """``ctrl`` rows of one control step: each servo's setpoint velocity (the target
         reached within the step, at most ``max_joint_velocity``), under-actuated the
-        tendon motor positions, and with ``velocity_feedforward`` the servos' velocities
+        tendon motor positions (with ``tendon_ramp_time`` their velocities, as the
+        servos'), and with ``velocity_feedforward`` the servos' velocities
         again for their feed-forward actuators."""
         npos = self._nservo
         target = self._mid + action[:, :npos] * self._half
@@ -95,8 +101,12 @@ class MuJoCoPhysics:
         ctrl[:, :npos] = delta / self._dt
         syn = self.scene.synergy
         if syn is not None:
-            ctrl[:, npos:npos + self.scene.num_tendons] = syn.motor_positions(
-                (action[:, npos:] + 1.0) * 0.5)
+            theta = syn.motor_positions((action[:, npos:] + 1.0) * 0.5)
+            rate = self.scene.tendon_rate
+            if len(rate):  # ramped motors: the speed that reaches theta within the step
+                theta = np.clip(theta - self.motor[rows], -rate * self._dt,
+                                rate * self._dt) / self._dt
+            ctrl[:, npos:npos + self.scene.num_tendons] = theta
         if len(self.scene.feedforward):
             ctrl[:, self.scene.feedforward] = ctrl[:, :npos]
         return ctrl
@@ -105,8 +115,9 @@ class MuJoCoPhysics:
         """One control step of copies ``rows``; their state rows into ``out``."""
         ctrl = self.controls(rows, np.asarray(action, dtype=np.float64))
         m, step, n = self.model, mujoco.mj_step, self._substeps
-        act = self.scene.servo_act
+        act, tact = self.scene.servo_act, self.scene.tendon_act
         qpos, qvel, setpoint, datas = self._qpos, self._qvel, self.setpoint, self.datas
+        motor = self.motor
         for j, i in enumerate(rows):
             d = datas[i]
             d.ctrl[:] = ctrl[j]
@@ -114,6 +125,7 @@ class MuJoCoPhysics:
             qpos[i] = d.qpos
             qvel[i] = d.qvel
             setpoint[i] = d.act[act]
+            motor[i] = d.act[tact]
         self._write(rows, out)
 
     # ------------------------------------------------------------------ state
@@ -145,7 +157,8 @@ class MuJoCoPhysics:
               obj_quat: np.ndarray) -> None:
         """Copy ``i`` from scratch (``mj_resetData``: no warm start or contact carried
         over from the last episode): joints at rest at ``joint_pos`` with the servos'
-        setpoints on them, the object at rest at ``obj_pos``, ``obj_quat``."""
+        setpoints on them (and filtered or ramped tendon motors where they hold the
+        fingers at rest), the object at rest at ``obj_pos``, ``obj_quat``."""
         m, d, sc = self.model, self.datas[i], self.scene
         mujoco.mj_resetData(m, d)
         d.qpos[sc.qpos] = joint_pos
@@ -154,7 +167,23 @@ class MuJoCoPhysics:
         d.qpos[p + 3:p + 7] = to_mujoco_quat(np.asarray(obj_quat, dtype=np.float64))
         self.setpoint[i] = np.asarray(joint_pos)[self.pos_local]
         d.act[sc.servo_act] = self.setpoint[i]
+        self.hold_tendons(i, joint_pos)
         mujoco.mj_forward(m, d)
+
+    def hold_tendons(self, i: int, joint_pos: np.ndarray,
+                     joint_vel: np.ndarray | None = None) -> None:
+        """Put copy ``i``'s tendon motors (when they are actuator state) where they hold
+        free fingers at ``joint_pos`` (17 joints), at rest or moving at ``joint_vel``
+        against the joints' damping (:func:`~.scene.holding_motor_positions`)."""
+        sc = self.scene
+        if not len(sc.tendon_act):
+            return
+        k = self.tendon_joints
+        q = np.asarray(joint_pos, dtype=np.float64)[k]
+        v = None if joint_vel is None else np.asarray(joint_vel, dtype=np.float64)[k]
+        self.motor[i] = holding_motor_positions(sc.synergy, q, v,
+                                                self.options.tendon_joint_damping)
+        self.datas[i].act[sc.tendon_act] = self.motor[i]
 
     def lowest_point(self, quat: np.ndarray) -> float:
         """How far below its centre the object reaches in orientation ``quat``."""

@@ -17,7 +17,14 @@ and the actuators:
   actuator, length ``L = sum_i R_i q_i``, pulled by a position actuator with stiffness
   ``k_t`` toward the motor position ``theta`` and a force range of ``[0, inf)`` (a tendon
   cannot push), joint springs ``K`` toward 0. ``tau = R^T k_t max(0, theta - L) - K q``
-  runs inside MuJoCo: no per-substep Python.
+  runs inside MuJoCo: no per-substep Python. The tendon-driven joints' damping is
+  ``c1 v + c2 v |v|`` (``tendon_joint_damping``, ``tendon_joint_quadratic_damping``;
+  MuJoCo 4's damping polynomial), which brakes a fresh command's fast first steps as
+  PyBullet's velocity cap does. With ``tendon_timeconst`` the motor
+  position is the command through a first-order filter (MuJoCo's ``filterexact``); with
+  ``tendon_ramp_time`` it is an integrated-velocity setpoint that moves toward the command
+  at no more than ``theta_max / tendon_ramp_time`` (as the servos' ramp). Either way the
+  motor position is actuator state (``act``), :attr:`Scene.tendon_act`.
 """
 
 from __future__ import annotations
@@ -75,6 +82,10 @@ class Scene:
             takes the same control as its servo.
         servo_lag: per servo, how far its setpoint leads a joint that follows it at
             constant speed, per rad/s (``kv / kp`` without feed-forward, 0 with it).
+        tendon_act: act addresses of the tendon motors' positions (filtered or ramped
+            tendon drive; empty when the motors are at their commands at once).
+        tendon_rate: the ramped motors' largest speed (m/s, per tendon; empty unless
+            ``tendon_ramp_time``).
     """
 
     model: mujoco.MjModel
@@ -89,6 +100,8 @@ class Scene:
     synergy: AdaptiveSynergy | None
     feedforward: np.ndarray
     servo_lag: np.ndarray
+    tendon_act: np.ndarray
+    tendon_rate: np.ndarray
 
 
 def _first(current, value: float):
@@ -98,6 +111,23 @@ def _first(current, value: float):
         return float(value)
     out = np.zeros(np.shape(current))
     out[0] = value
+    return out
+
+
+def _with_quadratic(current, linear: float, quadratic: float):
+    """A joint damping polynomial (MuJoCo 4: force ``-(c1 v + c2 v |v|)``) with linear
+    coefficient ``linear`` and quadratic ``quadratic``.
+
+    Raises:
+        ValueError: ``quadratic`` is set but this MuJoCo's damping is linear only.
+    """
+    out = _first(current, linear)
+    if quadratic == 0.0:
+        return out
+    if np.ndim(out) == 0 or np.size(out) < 2:
+        raise ValueError("tendon_joint_quadratic_damping needs MuJoCo's polynomial "
+                         "joint damping (MuJoCo 4 or later)")
+    out[1] = quadratic
     return out
 
 
@@ -178,6 +208,55 @@ def _feedforward_and_lag(model: mujoco.MjModel, servos: list[str],
     return ff, np.zeros(len(ids))
 
 
+def holding_motor_positions(synergy: AdaptiveSynergy, q: np.ndarray,
+                            qdot: np.ndarray | None = None,
+                            damping: float = 0.0) -> np.ndarray:
+    """Tendon motor positions that hold free fingers at ``q`` (the tendon-driven joints,
+    in the law's order; rows or one vector), moving at ``qdot`` against joint damping
+    ``damping`` (a finger following its motor, inertia aside; at rest without ``qdot``):
+    the least-squares tension of ``R_i T = K q_i + c qdot_i`` over each tendon's joints
+    (not below 0), plus the tendon length, ``theta = R q + T / k_t``, clipped to
+    ``[0, theta_max]``."""
+    q = np.asarray(q, dtype=np.float64)
+    rows = np.atleast_2d(q)
+    vel = np.zeros_like(rows) if qdot is None else np.atleast_2d(qdot)
+    n, r, tendon = synergy.num_tendons, synergy.r, synergy.tendon
+    pulled = np.stack([np.bincount(tendon, weights=r * row, minlength=n) for row in rows])
+    moving = np.stack([np.bincount(tendon, weights=r * v, minlength=n) for v in vel])
+    sum_r2 = np.bincount(tendon, weights=r * r, minlength=n)
+    tension = np.maximum((synergy.k * pulled + damping * moving) / sum_r2, 0.0)
+    theta = np.clip(pulled + tension / synergy.kt, 0.0, synergy.theta_max)
+    return theta.reshape(q.shape[:-1] + (n,))
+
+
+def _tendon_actuator(spec: mujoco.MjSpec, t: int, synergy: AdaptiveSynergy,
+                     o: MuJoCoOptions) -> float | None:
+    """Tendon ``t``'s motor: a position actuator of stiffness ``k_t`` on its length that
+    cannot push, its motor position the command (at once, or filtered with
+    ``tendon_timeconst``), or a ramped setpoint (``tendon_ramp_time``).
+
+    Returns:
+        the ramp's largest speed (m/s), or ``None`` without a ramp.
+    """
+    act = spec.add_actuator(name=f"tendon{t}", target=f"tendon{t}",
+                            trntype=mujoco.mjtTrn.mjTRN_TENDON)
+    theta_max = float(synergy.theta_max[t])
+    rate = None
+    if o.tendon_ramp_time > 0:
+        rate = theta_max / o.tendon_ramp_time
+        act.set_to_intvelocity(kp=synergy.kt)
+        act.actlimited = True
+        act.actrange = [0.0, theta_max]
+        act.ctrlrange = [-rate, rate]
+    else:
+        act.set_to_position(kp=synergy.kt, timeconst=o.tendon_timeconst or -1)
+        act.ctrlrange = [0.0, theta_max]
+    act.ctrllimited = True
+    act.forcelimited = True
+    act.forcerange = [0.0, 1e6]
+    return rate
+
+
 def build_model(options: MuJoCoOptions) -> Scene:
     """The scene's compiled model for these options (object, actuation, physics)."""
     o = options
@@ -201,7 +280,8 @@ def build_model(options: MuJoCoOptions) -> Scene:
         joint.solref_limit = [max(o.limit_timeconst, 2.0 * o.timestep), 1.0]
         joint.solimp_limit = [0.95, 0.99, 0.001, 0.5, 2.0]
         if joint.name in tendon_joints:
-            joint.damping = _first(joint.damping, o.tendon_joint_damping)
+            joint.damping = _with_quadratic(joint.damping, o.tendon_joint_damping,
+                                            o.tendon_joint_quadratic_damping)
             joint.stiffness = _first(joint.stiffness, o.joint_stiffness)
             joint.springref = 0.0
         else:
@@ -219,19 +299,16 @@ def build_model(options: MuJoCoOptions) -> Scene:
         kp, kv, force = _servo_gains(o, name)
         _servo(spec, name, kp, kv, force, o.max_joint_velocity, lower[k], upper[k],
                o.servo_dampratio)
+    rates: list[float] = []
     if synergy is not None:
         for t, joints in enumerate(TENDONS):
             tendon = spec.add_tendon(name=f"tendon{t}")
             for name in joints:
                 i = [n for tt in TENDONS for n in tt].index(name)
                 tendon.wrap_joint(name, float(synergy.r[i]))
-            act = spec.add_actuator(name=f"tendon{t}", target=f"tendon{t}",
-                                    trntype=mujoco.mjtTrn.mjTRN_TENDON)
-            act.set_to_position(kp=synergy.kt)
-            act.ctrllimited = True
-            act.ctrlrange = [0.0, float(synergy.theta_max[t])]
-            act.forcelimited = True
-            act.forcerange = [0.0, 1e6]
+            rate = _tendon_actuator(spec, t, synergy, o)
+            if rate is not None:
+                rates.append(rate)
     if o.velocity_feedforward:
         for name in servo_names:
             _feedforward(spec, name, _servo_gains(o, name)[2], o.max_joint_velocity)
@@ -240,7 +317,12 @@ def build_model(options: MuJoCoOptions) -> Scene:
     dof = np.array([model.joint(n).dofadr[0] for n in rh8d.ACTUATED_JOINTS])
     servo_act = np.array([model.actuator_actadr[model.actuator(n).id] for n in servo_names])
     feedforward, lag = _feedforward_and_lag(model, list(servo_names), o.velocity_feedforward)
+    tendon_act = np.zeros(0, dtype=int)
+    if synergy is not None and (o.tendon_ramp_time > 0 or o.tendon_timeconst > 0):
+        tendon_act = np.array([model.actuator_actadr[model.actuator(f"tendon{t}").id]
+                               for t in range(len(TENDONS))])
     return Scene(model, geo, qpos, dof, int(model.joint(OBJECT).qposadr[0]),
                  int(model.joint(OBJECT).dofadr[0]),
                  np.array([rh8d.ACTUATED_JOINTS.index(n) for n in servo_names]),
-                 servo_act, len(TENDONS) if under else 0, synergy, feedforward, lag)
+                 servo_act, len(TENDONS) if under else 0, synergy, feedforward, lag,
+                 tendon_act, np.array(rates))
