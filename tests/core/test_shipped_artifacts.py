@@ -46,3 +46,26 @@ def test_shipped_files_match_their_manifest(name):
 def test_shipped_artifacts_stay_small():
     total = sum(p.stat().st_size for p in SOURCE_PRETRAINED.rglob("*") if p.is_file())
     assert total < MAX_TOTAL_BYTES, f"{total / 2**20:.1f} MiB"
+
+
+TRAINING_RUNS = sorted(p for p in (SOURCE_PRETRAINED.parent / "training").iterdir()
+                       if p.is_dir())
+
+
+@pytest.mark.parametrize("run", TRAINING_RUNS, ids=lambda p: p.name)
+def test_shipped_training_runs_can_be_resumed(run):
+    # what `train-policy --resume` reads before it trains: the run's own config (valid
+    # with today's options) and a checkpoint with its step and the policy it continues
+    import torch
+    from lookahead_ppo.checkpoint import read_policy
+
+    from lookahead_cli import training
+    from lookahead_cli.stages.base import Layers
+    from lookahead_cli.stages.train import resolve
+
+    cfg = resolve(Layers([], [], {}), resume=run)
+    assert cfg.curriculum.enabled and cfg.steps >= 30_000_000
+    ckpt = training.find_resume_checkpoint(run)
+    assert ckpt.name == "last" and training.checkpoint_step(ckpt) > 1_000_000
+    assert (run / "metrics.jsonl").stat().st_size > 0
+    read_policy(ckpt, torch.device("cpu"))
