@@ -22,7 +22,14 @@ from .. import checks, layouts, runs, training
 from .. import config as cfgmod
 from ..config import CommandConfig, PolicyChoice, SimulatorChoice
 from ..console import err_console
-from ..contracts import CurriculumEnv, Demonstrations, Task, TrainingOutcome, VectorEnv
+from ..contracts import (
+    CurriculumEnv,
+    Demonstrations,
+    PolicyPlugin,
+    Task,
+    TrainingOutcome,
+    VectorEnv,
+)
 from ..errors import UserError
 from ..task.curriculum import GoalCurriculumOptions
 from .base import Layers, StageReport, finish_run, open_run, with_plugins
@@ -197,7 +204,7 @@ def start_curriculum(env: VectorEnv, options: GoalCurriculumOptions, sim: str) -
 
 
 def load_demonstrations(cfg: TrainPolicyConfig, task: Task,
-                        learner: Any) -> Demonstrations | None:
+                        learner: PolicyPlugin) -> Demonstrations | None:
     """The rows of ``cfg.demos`` for the policy plugin ``learner`` (``None``: no demos).
 
     Raises:

@@ -54,7 +54,8 @@ def test_pretraining_fits_the_teachers_actions_and_pulls_the_std():
         after = float(cloning_loss(model, held_out.obs, held_out.action))
     assert out["bc_pretrain_loss"] < 0.2 * out["bc_pretrain_first_loss"]
     assert after < 0.1 * before, (before, after)
-    std = model(model.normalize_obs(held_out.obs))[1].exp()
+    with torch.no_grad():
+        std = model(model.normalize_obs(held_out.obs))[1].exp()
     assert 0.2 < float(std.mean()) < 0.45  # from init_std 1 towards 0.3
     # the observation normaliser saw the demonstrations
     assert float(model.obs_norm.count) >= len(demos)
