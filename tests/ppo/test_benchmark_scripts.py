@@ -42,3 +42,9 @@ def test_oracle_speed_times_both_backends():
     *_, report = _run("oracle_speed.py", "--rows", "8")
     assert set(report) == {"pybullet", "mujoco"}
     assert all(r["ms_per_row"] > 0 for r in report.values())
+
+
+def test_task_overhead_times_the_transition():
+    *_, data = _run("task_overhead.py", "--sim", "pybullet", "--copies", "4",
+                    "--calls", "20")
+    assert data["copies"] == 4 and data["transition_cpu_us"] > 0
