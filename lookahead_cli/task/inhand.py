@@ -38,6 +38,7 @@ class InHandTaskOptions(Options):
         + action_penalty_scale * |a|^2
         + action_smoothing_scale * |target(a) - q(s)|^2
         + action_rate_scale * |a - prev_action(s)|^2
+        + progress_scale * (rot_dist(s, g) - rot_dist(s', g))
         + reach_goal_bonus  [rot_dist(s', g) <= success_tolerance]
         + fall_penalty      [|p(s') - p_spawn| >= fall_distance]
     """
@@ -67,6 +68,12 @@ class InHandTaskOptions(Options):
         "action-rate penalty of IsaacLab's and DeXtreme's hand tasks; the previous action "
         "is part of the state, so imagined transitions are scored the same way. 0: off "
         "(the paper has no such term).",
+    )
+    progress_scale: float = Field(
+        0.0, ge=0, description="Scale (per rad) of the rotation distance closed in the step, "
+        "rot_dist(s, g) - rot_dist(s', g): potential-based shaping (Ng et al. 1999), so it "
+        "leaves the best policy unchanged; it pays a step toward the goal at once, and "
+        "turning back and forth nets nothing. 0: off (the paper has no such term).",
     )
     reach_goal_bonus: float = Field(
         250.0, description="Bonus when the goal is reached (IsaacGymEnvs reachGoalBonus 250)."
@@ -220,7 +227,7 @@ class InHandTask(Task):
         a = action.clamp(-1.0, 1.0)
         if index is not None:
             a = a.index_select(-1, index)
-        return mid + a * half_range
+        return torch.addcmul(mid, a, half_range)
 
     def goal_distance(self, state: torch.Tensor) -> torch.Tensor:
         """Distance (m) of the object from the spawn point ``[B]``."""
@@ -265,23 +272,30 @@ class InHandTask(Task):
         The simulator uses this on every real step; :meth:`reward` is its first part, so
         the two cannot disagree.
         """
+        # Written with fused operations (alpha=, addcmul, vecdot): at 16 rows the cost is
+        # the number of torch calls, not the arithmetic (examples/benchmarks/task_overhead.py).
         o = self.options
         dist = self.goal_distance(next_state)
         rot = self.rotation_distance(next_state, goal)
         success = rot <= o.success_tolerance
         fallen = dist >= o.fall_distance
-        gap = self.joint_targets(action) - state[..., self._jp]
-        r = o.dist_scale * dist + o.rot_scale / (rot + o.rot_eps)
+        r = torch.reciprocal(rot + o.rot_eps)
+        if o.rot_scale != 1.0:
+            r = r * o.rot_scale
+        r = torch.add(r, dist, alpha=o.dist_scale)
         if o.action_penalty_scale != 0.0:
-            r = r + o.action_penalty_scale * (action * action).sum(dim=-1)
+            r = torch.add(r, torch.linalg.vecdot(action, action), alpha=o.action_penalty_scale)
         if o.action_smoothing_scale != 0.0:
-            r = r + o.action_smoothing_scale * (gap * gap).sum(dim=-1)
+            gap = self.joint_targets(action) - state[..., self._jp]
+            r = torch.add(r, torch.linalg.vecdot(gap, gap), alpha=o.action_smoothing_scale)
         if o.action_rate_scale != 0.0:
             change = action - state[..., self._prev]
-            r = r + o.action_rate_scale * (change * change).sum(dim=-1)
-        r = r + success.to(r.dtype) * o.reach_goal_bonus
+            r = torch.add(r, torch.linalg.vecdot(change, change), alpha=o.action_rate_scale)
+        if o.progress_scale != 0.0:
+            r = torch.add(r, self.rotation_distance(state, goal) - rot, alpha=o.progress_scale)
+        r = torch.add(r, success, alpha=o.reach_goal_bonus)
         if o.fall_penalty != 0.0:
-            r = r + fallen.to(r.dtype) * o.fall_penalty
+            r = torch.add(r, fallen, alpha=o.fall_penalty)
         return r, success, fallen
 
     def success(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:

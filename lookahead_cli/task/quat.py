@@ -133,8 +133,10 @@ def rotation_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """
     # xyz of a * conj(b), without forming w: b_w a_xyz - a_w b_xyz - a_xyz x b_xyz
     a_xyz, b_xyz = a[..., :3], b[..., :3]
-    xyz = b[..., 3:] * a_xyz - a[..., 3:] * b_xyz - torch.linalg.cross(a_xyz, b_xyz, dim=-1)
-    return 2.0 * torch.asin(torch.linalg.vector_norm(xyz, dim=-1).clamp(max=1.0))
+    # (its negative, whose norm is the same, in three fused calls)
+    xyz = torch.addcmul(torch.addcmul(torch.linalg.cross(a_xyz, b_xyz, dim=-1), a[..., 3:],
+                                      b_xyz), b[..., 3:], a_xyz, value=-1.0)
+    return torch.asin(torch.linalg.vector_norm(xyz, dim=-1).clamp(max=1.0)) * 2.0
 
 
 def wrap_angle(angle: torch.Tensor) -> torch.Tensor:

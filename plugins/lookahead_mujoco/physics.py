@@ -82,6 +82,10 @@ class MuJoCoPhysics:
                                        for t in TENDONS for n in t], dtype=int)
         self._qpos = np.zeros((count, m.nq))
         self._qvel = np.zeros((count, m.nv))
+        self._act = np.zeros((count, m.na))
+        # each copy's ctrl, qpos, qvel and act arrays (views into its MjData, made once:
+        # building them is a Python call per array and copy on every step otherwise)
+        self._views = [(d.ctrl, d.qpos, d.qvel, d.act) for d in self.datas]
         self._renderer: mujoco.Renderer | None = None
         self._substeps = o.substeps
         self._obj_body = self.model.body("object").id
@@ -115,17 +119,19 @@ class MuJoCoPhysics:
         """One control step of copies ``rows``; their state rows into ``out``."""
         ctrl = self.controls(rows, np.asarray(action, dtype=np.float64))
         m, step, n = self.model, mujoco.mj_step, self._substeps
-        act, tact = self.scene.servo_act, self.scene.tendon_act
-        qpos, qvel, setpoint, datas = self._qpos, self._qvel, self.setpoint, self.datas
-        motor = self.motor
+        qpos, qvel, acts, datas, views = self._qpos, self._qvel, self._act, self.datas, self._views
+        # per copy only what cannot be batched: the controls in, the step, three row copies
         for j, i in enumerate(rows):
-            d = datas[i]
-            d.ctrl[:] = ctrl[j]
-            step(m, d, n)
-            qpos[i] = d.qpos
-            qvel[i] = d.qvel
-            setpoint[i] = d.act[act]
-            motor[i] = d.act[tact]
+            c, qp, qv, ac = views[i]
+            c[:] = ctrl[j]
+            step(m, datas[i], n)
+            qpos[i] = qp
+            qvel[i] = qv
+            acts[i] = ac
+        stepped = acts[rows]
+        self.setpoint[rows] = stepped[:, self.scene.servo_act]
+        if len(self.scene.tendon_act):
+            self.motor[rows] = stepped[:, self.scene.tendon_act]
         self._write(rows, out)
 
     # ------------------------------------------------------------------ state
@@ -231,7 +237,7 @@ class MuJoCoPhysics:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        self.datas = []
+        self.datas, self._views = [], []
 
 
 @dataclass(frozen=True)

@@ -105,6 +105,7 @@ class EnvBatch:
         self.pos_local = np.asarray(physics.pos_local)
         self.spawn = physics.spawn
         self.max_steps = options.task.max_episode_steps
+        self._all = np.arange(k)
         self._np: list[np.random.Generator] = []
         self._torch: list[torch.Generator] = []
         self.seed(0)
@@ -168,35 +169,36 @@ class EnvBatch:
              ) -> dict[str, np.ndarray]:
         """One control step of environments ``rows`` (default: all, in order); the arrays
         of :data:`STEP_KEYS` hold those rows only, in that order."""
-        idx = (np.arange(len(self.env_ids)) if rows is None
-               else np.asarray(rows, dtype=np.int64))
+        every = rows is None
+        idx = self._all if every else np.asarray(rows, dtype=np.int64)
         a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
         nxt = np.empty((len(idx), self.state.shape[1]), dtype=self.state.dtype)
         self.physics.step(idx, a, nxt)
         nxt[:, self.prev] = a
-        task = self.task
+        state = self.state if every else self.state[idx]
+        goal = self.goal if every else self.goal[idx]
         with torch.no_grad():
-            st, at = torch.from_numpy(self.state[idx]), torch.from_numpy(a)
-            nt, gt = torch.from_numpy(nxt), torch.from_numpy(self.goal[idx])
-            r, s, f = task.transition(st, at, nt, gt)
-            reward, success, terminated = r.numpy(), s.numpy(), f.numpy()
+            r, s, f = self.task.transition(torch.from_numpy(state), torch.from_numpy(a),
+                                           torch.from_numpy(nxt), torch.from_numpy(goal))
+        # fresh arrays of their own: handed out without copies
+        reward, success, terminated = r.numpy(), s.numpy(), f.numpy()
         self.ep_return[idx] += reward
         self.ep_length[idx] += 1
         self.ep_successes[idx] += success
         truncated = (self.ep_length[idx] >= self.max_steps) & ~terminated
         done = terminated | truncated
-        nan = np.full(len(idx), np.nan, dtype=np.float32)
-        out = {
-            "reward": reward.astype(np.float32),
-            "terminated": terminated.copy(),
-            "truncated": truncated,
-            "final_state": nxt.copy(),
-            "success": success.copy(),
-            "episode_return": np.where(done, self.ep_return[idx], nan).astype(np.float32),
-            "episode_length": np.where(done, self.ep_length[idx], nan).astype(np.float32),
-            "episode_successes": np.where(done, self.ep_successes[idx],
-                                          nan).astype(np.float32),
-        }
+        out = {"reward": reward, "terminated": terminated, "truncated": truncated,
+               "final_state": nxt, "success": success}
+        if done.any():
+            nan = np.float32(np.nan)
+            out["episode_return"] = np.where(done, self.ep_return[idx], nan).astype(np.float32)
+            out["episode_length"] = np.where(done, self.ep_length[idx], nan).astype(np.float32)
+            out["episode_successes"] = np.where(done, self.ep_successes[idx],
+                                                nan).astype(np.float32)
+        else:
+            nan = np.full(len(idx), np.nan, dtype=np.float32)
+            out["episode_return"], out["episode_length"] = nan, nan.copy()
+            out["episode_successes"] = nan.copy()
         self.state[idx] = nxt
         for j in np.flatnonzero(success & ~done):
             self._new_goal(int(idx[j]))
