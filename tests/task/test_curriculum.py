@@ -171,3 +171,21 @@ def test_action_rate_term_weighs_the_change_from_the_previous_action() -> None:
     goal = torch.tensor([[0.0, 0.0, 0.0, 1.0]])
     gap = float(rated.reward(state, action, state, goal) - base.reward(state, action, state, goal))
     assert gap == pytest.approx(-0.5 * (0.25 + 0.0 + 1.0))
+
+
+def test_progress_term_pays_the_rotation_closed_and_nets_nothing_back_and_forth() -> None:
+    base, shaped = _task(), _task(progress_scale=20.0)
+    layout = base.layout
+    q = layout.slice("object_quat")
+    goal = torch.tensor([[0.0, 0.0, 0.0, 1.0]])
+    far, near = torch.zeros(1, layout.size), torch.zeros(1, layout.size)
+    far[0, q] = quat.from_axis_angle(torch.tensor([[0.0, 0.0, 1.0]]), torch.tensor([1.0]))[0]
+    near[0, q] = quat.from_axis_angle(torch.tensor([[0.0, 0.0, 1.0]]), torch.tensor([0.7]))[0]
+    action = torch.zeros(1, base.action_size)
+
+    def extra(s: torch.Tensor, s2: torch.Tensor) -> float:
+        return float(shaped.reward(s, action, s2, goal) - base.reward(s, action, s2, goal))
+
+    assert extra(far, near) == pytest.approx(20.0 * 0.3, abs=1e-4)
+    assert extra(near, far) == pytest.approx(-20.0 * 0.3, abs=1e-4)
+    assert extra(far, near) + extra(near, far) == pytest.approx(0.0, abs=1e-5)
