@@ -48,3 +48,11 @@ def test_task_overhead_times_the_transition():
     *_, data = _run("task_overhead.py", "--sim", "pybullet", "--copies", "4",
                     "--calls", "20")
     assert data["copies"] == 4 and data["transition_cpu_us"] > 0
+
+
+def test_turning_measures_a_shipped_policy():
+    run = ROOT / "examples" / "training" / "cube-curriculum-d-mujoco"
+    *_, data = _run("turning.py", str(run), "--num-envs", "2", "--steps", "6",
+                    "--max-angle", "0.8")
+    assert data["copies"] == 2 and data["max_angle"] == 0.8
+    assert data["turn_rate"] > 0 and -1.0 <= data["directedness"] <= 1.0

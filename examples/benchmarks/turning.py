@@ -1,0 +1,117 @@
+"""How a trained policy turns the object: toward its goal, or back and forth.
+
+Runs a run's policy (deterministic by default) on yaw goals (``goal_mode: vertical``,
+resting spawns) and measures, per step, the object's turn about the vertical axis and
+the signed yaw error to the goal before the step. Prints one JSON object:
+
+* ``goals_per_window`` and ``falls_per_window``: over windows of ``--steps`` control
+  steps (600 = one episode's length), per copy;
+* ``turn_rate``: mean |yaw turned| per second (rad/s);
+* ``directedness``: the share of the turning spent toward the goal,
+  ``sum(turn * sign(error)) / sum(|turn|)``: 1 turns only toward the goal, 0 is a random
+  walk, -1 turns away. A policy that earns its goals by agitating the object has a high
+  ``turn_rate`` and a ``directedness`` near 0.
+
+    python examples/benchmarks/turning.py RUN [--checkpoint step_000006553600] \\
+        [--num-envs 8] [--steps 600] [--sample] [--max-angle 1.0] [--set goal_mode=any]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from lookahead_cli import registry
+from lookahead_cli.artifacts import read_run_config
+from lookahead_cli.contracts import CurriculumEnv
+from lookahead_cli.task import quat
+from lookahead_cli.task.curriculum import GoalCurriculumOptions
+
+
+def _twist_z(q: torch.Tensor) -> torch.Tensor:
+    """Signed angle (rad, wrapped) of the rotation part about the world z axis."""
+    q = quat.canonical(q)
+    return quat.wrap_angle(2.0 * torch.atan2(q[..., 2], q[..., 3]))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path, help="a train-policy run directory")
+    parser.add_argument("--checkpoint", default="last",
+                        help="checkpoint name under RUN/checkpoints (default: last)")
+    parser.add_argument("--num-envs", type=int, default=8, help="copies")
+    parser.add_argument("--steps", type=int, default=600, help="control steps per copy")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--sample", action="store_true", help="sample actions (default: mean)")
+    parser.add_argument("--max-angle", type=float, default=None, metavar="RAD",
+                        help="draw each yaw goal within RAD of the object's yaw (a frozen "
+                        "curriculum level; default: yaw goals at any angle)")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="task option for this measurement, e.g. goal_mode=any")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+
+    saved = read_run_config(args.run)
+    sim = registry.load("simulator", saved["sim"]["name"])
+    options = dict(saved["sim"]["options"])
+    task_options = {**options.get("task", {}), "goal_mode": "vertical", "spawn_mode": "resting"}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        task_options[key] = yaml.safe_load(value)
+    options["task"] = task_options
+    sim_options = sim.Options.model_validate(options)
+    policy = registry.load("policy", saved["policy"]["name"]).load(
+        args.run / "checkpoints" / args.checkpoint, torch.device("cpu"))
+    task = sim.make_task(sim_options)
+    qs = task.layout.slice("object_quat")
+
+    env = sim.make_env(sim_options, args.num_envs, args.seed)
+    if args.max_angle is not None:
+        if not isinstance(env, CurriculumEnv):
+            parser.error(f"simulator {saved['sim']['name']!r} has no goal curriculum")
+        # one stage, never promoted: goals within max_angle for the whole measurement
+        env.set_curriculum(GoalCurriculumOptions(
+            enabled=True, stages=["yaw"], start_angle=args.max_angle,
+            min_angle=min(0.2, args.max_angle / 2), promote_at=1.0, window=10**9))
+    state, goal = env.reset(args.seed)
+    turned = toward = 0.0
+    goals = falls = 0
+    try:
+        for _ in range(args.steps):
+            s, g = torch.from_numpy(state), torch.from_numpy(goal)
+            with torch.no_grad():
+                action = policy.act(task.observe(s, g), deterministic=not args.sample)
+            result = env.step(action.clamp(-1.0, 1.0).numpy())
+            before = s[:, qs]
+            after = torch.from_numpy(result.info["final_state"])[:, qs]
+            error = _twist_z(quat.difference(g, before))
+            turn = _twist_z(quat.difference(after, before))
+            turned += float(turn.abs().sum())
+            toward += float((turn * torch.sign(error)).sum())
+            goals += int(np.sum(result.info["success"]))
+            falls += int(np.sum(result.terminated))
+            state, goal = result.state, result.goal
+    finally:
+        env.close()
+    windows = args.num_envs * args.steps / 600.0
+    seconds = args.num_envs * args.steps * env.control_dt
+    print(json.dumps({
+        "run": str(args.run), "checkpoint": args.checkpoint,
+        "deterministic": not args.sample, "goal_mode": task_options["goal_mode"],
+        "max_angle": args.max_angle,
+        "copies": args.num_envs, "steps": args.steps,
+        "goals_per_window": goals / windows, "falls_per_window": falls / windows,
+        "turn_rate": turned / seconds,
+        "directedness": toward / turned if turned > 0 else math.nan,
+    }))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
