@@ -36,7 +36,7 @@ class InHandTaskOptions(Options):
         dist_scale * |p(s') - p_spawn|
         + rot_scale / (rot_dist(s', g) + rot_eps)
         + action_penalty_scale * |a|^2
-        + action_smoothing_scale * |target(a) - q(s)|^2
+        + action_smoothing_scale * |target(command(s, a)) - q(s)|^2
         + action_rate_scale * |a - prev_action(s)|^2
         + progress_scale * (rot_dist(s, g) - rot_dist(s', g))
         + reach_goal_bonus  [rot_dist(s', g) <= success_tolerance]
@@ -100,6 +100,23 @@ class InHandTaskOptions(Options):
         "a goal (paper; a tilted cube topples in its first second); 'resting': a face of "
         "its bounding box down under a random yaw, so it lies still.",
     )
+    action_mode: Literal["absolute", "relative"] = Field(
+        "absolute", description="'absolute': an action in [-1, 1] is the joint targets "
+        "mapped onto the joints' ranges (paper); 'relative': it moves the previous command "
+        "by relative_step * action (targets integrate the actions, IsaacLab/Hora style).",
+    )
+    relative_step: float = Field(
+        0.05, gt=0, le=2, description="With action_mode 'relative': how far (in the [-1, 1] "
+        "command units, a fraction of each joint's half range) a full action moves the "
+        "command in one step. 0.05 is about 2.4 rad/s for a 0.8 rad half range at 60 Hz, "
+        "near the servos' 2 rad/s limit.",
+    )
+    target_moving_average: float = Field(
+        1.0, gt=0, le=1, description="Weight of the new command in an exponential moving "
+        "average of the commands the hand follows: command = w * new + (1 - w) * previous "
+        "command. 1: no averaging (paper); IsaacLab's Allegro task uses a moving average "
+        "of its targets.",
+    )
     include_angular_velocity: bool = Field(
         False, description="Add the object's angular velocity (rad/s) to the state "
         "(not in the paper's state).",
@@ -109,11 +126,15 @@ class InHandTaskOptions(Options):
     )
 
 
-def state_layout(num_joints: int, action_size: int, angular_velocity: bool) -> StateLayout:
+def state_layout(num_joints: int, action_size: int, angular_velocity: bool,
+                 command: bool = False) -> StateLayout:
     """The in-hand state layout.
 
     ``joint_pos, joint_vel, object_pos, object_quat, object_linvel, [object_angvel],
-    prev_action``: 61 values for 17 joints and 17 actions, 50 for 17 joints and 6 actions.
+    prev_action, [command]``: 61 values for 17 joints and 17 actions, 50 for 17 joints and
+    6 actions. ``command`` (when actions are filtered: relative or averaged) is the
+    command the hand follows, in the action's [-1, 1] units; the next command depends on
+    it, so the state must hold it for a model or the planner to predict the next step.
     """
     comps: list[tuple[str, int]] = [
         ("joint_pos", num_joints),
@@ -125,6 +146,8 @@ def state_layout(num_joints: int, action_size: int, angular_velocity: bool) -> S
     if angular_velocity:
         comps.append(("object_angvel", 3))
     comps.append(("prev_action", action_size))
+    if command:
+        comps.append(("command", action_size))
     return StateLayout(tuple(comps))
 
 
@@ -186,13 +209,18 @@ class InHandTask(Task):
             raise UserError("joint_action: one action index in [0, action_size) per joint")
         self.num_joints = num_joints
         self.action_size = int(action_size)
-        self.layout = state_layout(num_joints, self.action_size, options.include_angular_velocity)
+        #: whether the hand follows a filtered command rather than the action itself
+        self.filters_actions = (options.action_mode != "absolute"
+                                or options.target_moving_average < 1.0)
+        self.layout = state_layout(num_joints, self.action_size, options.include_angular_velocity,
+                                   self.filters_actions)
         self.obs_size = self.layout.size + 8
         s = self.layout.slices()
         self._jp = s["joint_pos"]
         self._pos = s["object_pos"]
         self._quat = s["object_quat"]
         self._prev = s["prev_action"]
+        self._command = s.get("command")
         self._lower = lo
         self._upper = hi
         self._spawn = spawn
@@ -228,6 +256,22 @@ class InHandTask(Task):
         if index is not None:
             a = a.index_select(-1, index)
         return torch.addcmul(mid, a, half_range)
+
+    def command(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The command ``[B, action_size]`` in ``[-1, 1]`` the hand follows after ``action``
+        in ``state``: the action itself, or under ``action_mode: relative`` the previous
+        command moved by ``relative_step * action``, then averaged with the previous
+        command by ``target_moving_average``."""
+        a = action.clamp(-1.0, 1.0)
+        if not self.filters_actions:
+            return a
+        o = self.options
+        previous = state[..., self._command]
+        new = a if o.action_mode == "absolute" else (
+            torch.add(previous, a, alpha=o.relative_step).clamp(-1.0, 1.0))
+        if o.target_moving_average < 1.0:
+            new = torch.lerp(previous, new, o.target_moving_average)
+        return new
 
     def goal_distance(self, state: torch.Tensor) -> torch.Tensor:
         """Distance (m) of the object from the spawn point ``[B]``."""
@@ -286,7 +330,7 @@ class InHandTask(Task):
         if o.action_penalty_scale != 0.0:
             r = torch.add(r, torch.linalg.vecdot(action, action), alpha=o.action_penalty_scale)
         if o.action_smoothing_scale != 0.0:
-            gap = self.joint_targets(action) - state[..., self._jp]
+            gap = self.joint_targets(self.command(state, action)) - state[..., self._jp]
             r = torch.add(r, torch.linalg.vecdot(gap, gap), alpha=o.action_smoothing_scale)
         if o.action_rate_scale != 0.0:
             change = action - state[..., self._prev]

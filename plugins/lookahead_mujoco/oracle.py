@@ -7,16 +7,17 @@ zero), the servos' setpoints where the servo equation puts them for the state's 
 velocities, filtered or ramped tendon motors where they hold the fingers at their velocities. Then
 the action's controls and one control step for all rows together
 (``MuJoCoPhysics.step``), and the states read back with ``prev_action`` set to the
-action. What the state leaves out (the object's angular velocity in the paper's state,
-the servos' and tendon motors' true positions, the solver's warm start) is where the
-oracle differs from the environment it mimics.
+action (and ``command`` to the filtered command when the task filters actions). What the
+state leaves out (the object's angular velocity in the paper's state, the servos' and
+tendon motors' true positions, the solver's warm start) is where the oracle differs from
+the environment it mimics.
 """
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
-from lookahead_rh8d.actuation import build_task
+from lookahead_rh8d.actuation import build_task, commands, write_action_tail
 
 from .options import MuJoCoOptions
 from .physics import MuJoCoPhysics, rotation_matrix, to_mujoco_quat
@@ -34,7 +35,7 @@ class MuJoCoOracle:
         self.options = options
         self._scene = build_model(options)
         self._physics: MuJoCoPhysics | None = None
-        self._prev = build_task(options).layout.slice("prev_action")
+        self._task = build_task(options)
         self._lag = self._scene.servo_lag
 
     def _physics_for(self, rows: int) -> MuJoCoPhysics:
@@ -78,8 +79,9 @@ class MuJoCoOracle:
         for i, row in enumerate(state):
             self._set(physics, i, row)
         out = np.empty(state.shape, dtype=np.float32)
-        physics.step(np.arange(len(state)), action, out)
-        out[:, self._prev] = action
+        command = commands(self._task, state, action)
+        physics.step(np.arange(len(state)), command, out)
+        write_action_tail(self._task, out, action, command)
         return out
 
     def close(self) -> None:

@@ -4,7 +4,8 @@ For each row the client is set from the state alone: joint positions and velocit
 the object's pose and linear velocity (and angular velocity when the state holds it;
 else zero), with no contact left over from the row before (the object is moved away and
 collision detection run, as at a reset). Then the action's motor targets, one control
-step, and the state read back with ``prev_action`` set to the action. What the state
+step, and the state read back with ``prev_action`` set to the action (``command`` to
+the filtered command when the task filters actions). What the state
 leaves out (the object's angular velocity in the paper's state, PyBullet's contact
 warm-start impulses) is where the oracle differs from the environment it mimics;
 ``fit-dynamics --dynamics oracle`` measures how much on held-out transitions.
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import pybullet as pb
+from lookahead_rh8d.actuation import build_task, commands, write_action_tail
 
 from .hand import FAR_AWAY, HandSim
 from .options import PyBulletOptions
@@ -32,8 +34,7 @@ class PyBulletOracle:
         physics = _builder(options)(1)
         self._physics = physics
         self.sim: HandSim = physics.sims[0]
-        task_layout = _layout_slices(options)
-        self._prev = task_layout["prev_action"]
+        self._task = build_task(options)
         self._n = len(self.sim.joints)
 
     def _set(self, row: np.ndarray) -> None:
@@ -57,20 +58,16 @@ class PyBulletOracle:
         state = np.asarray(state, dtype=np.float64)
         action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         out = np.empty(state.shape, dtype=np.float32)
+        command = commands(self._task, state, action)
         for i in range(len(state)):
             self._set(state[i])
-            self.sim.apply(action[i])
+            self.sim.apply(command[i])
             self.sim.simulate()
             self.sim.read(out[i])
-        out[:, self._prev] = action
+        write_action_tail(self._task, out, action, command)
         return out
 
     def close(self) -> None:
         """Disconnect the client."""
         self._physics.close()
 
-
-def _layout_slices(options: PyBulletOptions) -> dict[str, slice]:
-    from lookahead_rh8d.actuation import build_task
-
-    return build_task(options).layout.slices()

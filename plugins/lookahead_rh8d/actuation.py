@@ -8,6 +8,9 @@ by the ring and little fingers.
 
 from __future__ import annotations
 
+import numpy as np
+import torch
+
 from lookahead_cli.task.inhand import InHandTask
 
 from . import rh8d
@@ -46,3 +49,26 @@ def build_task(options: HandOptions) -> InHandTask:
         return InHandTask(options.task, lower, upper, len(lower), spawn)
     return InHandTask(options.task, lower, upper, len(UNDER_POSITION_JOINTS) + len(TENDONS),
                       spawn, under_joint_action())
+
+
+def commands(task: InHandTask, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+    """What the actuators follow for ``action`` (clipped) in ``state``: the action itself,
+    or the task's filtered command (``action_mode: relative``, a target moving average);
+    same dtype as ``action``."""
+    a = np.clip(action, -1.0, 1.0)
+    if not task.filters_actions:
+        return a
+    with torch.no_grad():
+        c = task.command(torch.from_numpy(np.ascontiguousarray(state, dtype=a.dtype)),
+                         torch.from_numpy(a))
+    return c.numpy()
+
+
+def write_action_tail(task: InHandTask, out: np.ndarray, action: np.ndarray,
+                      command: np.ndarray) -> None:
+    """Fill the parts of next-state rows ``out`` that the physics does not:
+    ``prev_action`` (the action) and, with filtered actions, ``command``."""
+    slices = task.layout.slices()
+    out[:, slices["prev_action"]] = action
+    if task.filters_actions:
+        out[:, slices["command"]] = command

@@ -18,7 +18,7 @@ import torch
 
 from lookahead_cli.task.curriculum import GoalLevel
 
-from .actuation import build_task
+from .actuation import build_task, commands, write_action_tail
 from .options import HandOptions
 
 #: Keys of the arrays :meth:`EnvBatch.step` returns.
@@ -94,6 +94,7 @@ class EnvBatch:
         k = len(self.env_ids)
         layout = self.task.layout
         self.prev = layout.slice("prev_action")
+        self.command = layout.slices().get("command")  # filtered actions only
         self.quat = layout.slice("object_quat")
         self.goal_level: GoalLevel | None = None
         self.state = np.zeros((k, layout.size), dtype=np.float32)
@@ -152,6 +153,8 @@ class EnvBatch:
         prev = -np.ones(self.task.action_size, dtype=np.float32)
         prev[: len(self.pos_local)] = 2.0 * (q[self.pos_local] - lo) / (hi - lo) - 1.0
         self.state[i, self.prev] = prev
+        if self.command is not None:  # the first command holds the reset pose
+            self.state[i, self.command] = prev
         self._new_goal(i)
         self.ep_return[i] = 0.0
         self.ep_length[i] = 0
@@ -173,10 +176,11 @@ class EnvBatch:
         idx = self._all if every else np.asarray(rows, dtype=np.int64)
         a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
         nxt = np.empty((len(idx), self.state.shape[1]), dtype=self.state.dtype)
-        self.physics.step(idx, a, nxt)
-        nxt[:, self.prev] = a
         state = self.state if every else self.state[idx]
         goal = self.goal if every else self.goal[idx]
+        command = commands(self.task, state, a)
+        self.physics.step(idx, command, nxt)
+        write_action_tail(self.task, nxt, a, command)
         with torch.no_grad():
             r, s, f = self.task.transition(torch.from_numpy(state), torch.from_numpy(a),
                                            torch.from_numpy(nxt), torch.from_numpy(goal))

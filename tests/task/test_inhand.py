@@ -169,3 +169,54 @@ def test_vertical_mode_samples_yaw_only() -> None:
     assert float(angle.max()) > 0.9 * math.pi
     anyq = full_task().sample_orientations(500, torch.Generator().manual_seed(1))
     assert float(anyq[:, :2].abs().max()) > 0.5
+
+
+def test_filtered_actions_add_the_command_to_the_state() -> None:
+    assert not full_task().filters_actions
+    for kw in ({"action_mode": "relative"}, {"target_moving_average": 0.5}):
+        task = full_task(**kw)
+        assert task.filters_actions
+        assert task.layout.names[-2:] == ("prev_action", "command")
+        assert task.layout.size == 61 + 17 and task.obs_size == 61 + 17 + 8
+
+
+def test_relative_command_integrates_the_action_and_stays_in_range() -> None:
+    task = full_task(action_mode="relative", relative_step=0.1)
+    state = make_state(task, 2)
+    cmd = task.layout.slice("command")
+    state[:, cmd] = torch.tensor([0.5, 0.95]).repeat_interleave(17).reshape(2, 17) * 1.0
+    action = torch.ones(2, 17)
+    action[0, 0] = -1.0
+    out = task.command(state, action)
+    assert float(out[0, 0]) == pytest.approx(0.4)
+    assert float(out[0, 1]) == pytest.approx(0.6)
+    assert float(out[1].max()) == pytest.approx(1.0)  # 0.95 + 0.1 clipped
+
+
+def test_moving_average_weighs_the_new_command() -> None:
+    task = full_task(target_moving_average=0.25)
+    state = make_state(task, 1)
+    state[0, task.layout.slice("command")] = -1.0
+    out = task.command(state, torch.ones(1, 17))
+    assert torch.allclose(out, torch.full((1, 17), -1.0 + 0.25 * 2.0))
+    both = full_task(action_mode="relative", relative_step=0.2, target_moving_average=0.5)
+    state = make_state(both, 1)
+    assert torch.allclose(both.command(state, torch.ones(1, 17)), torch.full((1, 17), 0.1))
+
+
+def test_smoothing_term_reads_the_command_not_the_action() -> None:
+    """With a relative command, a full action from a zero command asks for joints near
+    mid-range, so the smoothing penalty stays small where the absolute one is large."""
+    absolute, relative = full_task(), full_task(action_mode="relative")
+    goal = torch.tensor([[0.0, 0.0, 0.0, 1.0]])
+    action = torch.ones(1, 17)
+    s_abs, s_rel = make_state(absolute, 1), make_state(relative, 1)
+    off = absolute.options.model_copy(update={"action_smoothing_scale": 0.0})
+    plain = InHandTask(off, LOWER, UPPER, 17, SPAWN)
+    base = float(plain.reward(s_abs, action, s_abs, goal))
+    pen_abs = float(absolute.reward(s_abs, action, s_abs, goal)) - base
+    pen_rel = float(relative.reward(s_rel, action, s_rel, goal)) - base
+    mid = (torch.tensor(LOWER) + torch.tensor(UPPER)) / 2
+    step = 0.05 * (torch.tensor(UPPER) - torch.tensor(LOWER)) / 2
+    assert pen_rel == pytest.approx(-0.01 * float(((mid + step) ** 2).sum()), rel=1e-4)
+    assert pen_abs == pytest.approx(-0.01 * float((torch.tensor(UPPER) ** 2).sum()), rel=1e-4)
