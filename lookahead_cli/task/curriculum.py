@@ -70,6 +70,17 @@ class GoalCurriculumOptions(Options):
         "ended) the share is computed over; the window restarts after a promotion or "
         "demotion.",
     )
+    start_tolerance: float | None = Field(
+        None, gt=0, description="Success tolerance (rad) while training starts, looser "
+        "than the task's success_tolerance; each promotion multiplies it by "
+        "tolerance_decay until it reaches the task's (DeXtreme-style). Training rewards "
+        "use it; evaluation, collection and the planner keep the task's. None: the "
+        "task's tolerance throughout.",
+    )
+    tolerance_decay: float = Field(
+        0.8, gt=0, lt=1, description="Factor on the training tolerance at each promotion "
+        "(with start_tolerance).",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> GoalCurriculumOptions:
@@ -77,24 +88,32 @@ class GoalCurriculumOptions(Options):
             raise ValueError("curriculum.min_angle must be below start_angle")
         if self.demote_at is not None and self.demote_at >= self.promote_at:
             raise ValueError("curriculum.demote_at must be below promote_at")
+        if self.start_tolerance is not None and self.start_tolerance >= self.start_angle:
+            raise ValueError("curriculum.start_tolerance must be below start_angle: a goal "
+                             "within the tolerance would count as reached when drawn")
         return self
 
 
 @dataclass(frozen=True)
 class GoalLevel:
-    """Where a curriculum stands: the goal family and the widest goal distance (rad)."""
+    """Where a curriculum stands: the goal family, the widest goal distance (rad) and,
+    with a tolerance schedule, the success tolerance training uses now (``None``: the
+    task's)."""
 
     stage: Stage
     max_angle: float
     min_angle: float
+    tolerance: float | None = None
 
     def to_json(self) -> dict[str, Any]:
-        return {"stage": self.stage, "max_angle": self.max_angle, "min_angle": self.min_angle}
+        return {"stage": self.stage, "max_angle": self.max_angle, "min_angle": self.min_angle,
+                "tolerance": self.tolerance}
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> GoalLevel:
+        tol = data.get("tolerance")
         return cls(str(data["stage"]), float(data["max_angle"]),  # type: ignore[arg-type]
-                   float(data["min_angle"]))
+                   float(data["min_angle"]), None if tol is None else float(tol))
 
 
 class GoalCurriculum:
@@ -104,10 +123,13 @@ class GoalCurriculum:
         options: the curriculum's settings.
     """
 
-    def __init__(self, options: GoalCurriculumOptions) -> None:
+    def __init__(self, options: GoalCurriculumOptions, task_tolerance: float = 0.0) -> None:
         self.options = options
         self.stage_index = 0
         self.max_angle = options.start_angle
+        #: the task's own tolerance: the schedule's floor
+        self.task_tolerance = float(task_tolerance)
+        self.tolerance: float | None = options.start_tolerance
         self.promotions = 0
         self.demotions = 0
         self._outcomes: deque[bool] = deque(maxlen=options.window)
@@ -117,7 +139,8 @@ class GoalCurriculum:
     def level(self) -> GoalLevel:
         """The goal family and distances now in force."""
         o = self.options
-        return GoalLevel(o.stages[self.stage_index], self.max_angle, o.min_angle)
+        return GoalLevel(o.stages[self.stage_index], self.max_angle, o.min_angle,
+                         self.tolerance)
 
     @property
     def finished(self) -> bool:
@@ -154,6 +177,9 @@ class GoalCurriculum:
             return True
         if self.success_share < o.promote_at:
             return False
+        if self.tolerance is not None:  # tighten toward the task's tolerance
+            tighter = self.tolerance * o.tolerance_decay
+            self.tolerance = None if tighter <= self.task_tolerance + 1e-9 else tighter
         if self.max_angle >= math.pi:
             self.stage_index += 1
             self.max_angle = o.start_angle
@@ -165,15 +191,19 @@ class GoalCurriculum:
 
     def metrics(self) -> dict[str, float]:
         """Numbers for ``metrics.jsonl`` and the learning curve."""
-        return {"curriculum_stage": float(self.stage_index),
-                "curriculum_max_angle": float(self.max_angle),
-                "curriculum_goal_share": float(self.success_share)}
+        out = {"curriculum_stage": float(self.stage_index),
+               "curriculum_max_angle": float(self.max_angle),
+               "curriculum_goal_share": float(self.success_share)}
+        if self.options.start_tolerance is not None:
+            out["curriculum_tolerance"] = float(
+                self.task_tolerance if self.tolerance is None else self.tolerance)
+        return out
 
     def state_dict(self) -> dict[str, Any]:
         """JSON-friendly state, for checkpoints."""
         return {"stage_index": self.stage_index, "max_angle": self.max_angle,
                 "promotions": self.promotions, "demotions": self.demotions,
-                "goals_seen": self.goals_seen,
+                "goals_seen": self.goals_seen, "tolerance": self.tolerance,
                 "outcomes": [bool(v) for v in self._outcomes]}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -187,6 +217,9 @@ class GoalCurriculum:
         self.promotions = int(state["promotions"])
         self.demotions = int(state.get("demotions", 0))
         self.goals_seen = int(state["goals_seen"])
+        if "tolerance" in state:  # checkpoints before the tolerance schedule have none
+            tol = state["tolerance"]
+            self.tolerance = None if tol is None else float(tol)
         self._outcomes.clear()
         self._outcomes.extend(bool(v) for v in state["outcomes"])
 

@@ -97,6 +97,9 @@ class EnvBatch:
         self.command = layout.slices().get("command")  # filtered actions only
         self.quat = layout.slice("object_quat")
         self.goal_level: GoalLevel | None = None
+        #: the task rewards and goal draws use: ``task``, or under a curriculum's
+        #: tolerance schedule the same task with its looser success tolerance
+        self._scored = self.task
         self.state = np.zeros((k, layout.size), dtype=np.float32)
         self.goal = np.zeros((k, 4), dtype=np.float32)
         self.ep_return = np.zeros(k, dtype=np.float64)
@@ -129,10 +132,18 @@ class EnvBatch:
         """Draw later goals near the object under a curriculum ``level`` (``None``: the
         task's ``goal_mode``)."""
         self.goal_level = level
+        tol = None if level is None else level.tolerance
+        if tol is None:
+            self._scored = self.task
+        elif tol != self._scored.options.success_tolerance:
+            # a training tolerance looser than the task's: rewards and goal draws use it
+            task = self.options.task.model_copy(update={"success_tolerance": tol})
+            self._scored = build_task(self.options.model_copy(update={"task": task}))
 
     def _new_goal(self, i: int) -> None:
         current = torch.from_numpy(self.state[i, self.quat])
-        self.goal[i] = self.task.sample_goal(current, self.goal_level, self._torch[i]).numpy()
+        self.goal[i] = self._scored.sample_goal(current, self.goal_level,
+                                                self._torch[i]).numpy()
 
     def reset_one(self, i: int) -> None:
         """Start a new episode in environment ``i``: joints, object, goal, statistics."""
@@ -182,7 +193,7 @@ class EnvBatch:
         self.physics.step(idx, command, nxt)
         write_action_tail(self.task, nxt, a, command)
         with torch.no_grad():
-            r, s, f = self.task.transition(torch.from_numpy(state), torch.from_numpy(a),
+            r, s, f = self._scored.transition(torch.from_numpy(state), torch.from_numpy(a),
                                            torch.from_numpy(nxt), torch.from_numpy(goal))
         # fresh arrays of their own: handed out without copies
         reward, success, terminated = r.numpy(), s.numpy(), f.numpy()

@@ -225,7 +225,10 @@ class HandVectorEnv(VectorEnv):
             raise UserError(f"curriculum.min_angle {options.min_angle} must exceed the "
                             f"task's success_tolerance {tolerance}: a goal that near would "
                             "count as reached when it is drawn")
-        self.curriculum = GoalCurriculum(options)
+        if options.start_tolerance is not None and options.start_tolerance <= tolerance:
+            raise UserError(f"curriculum.start_tolerance {options.start_tolerance} must "
+                            f"exceed the task's success_tolerance {tolerance}")
+        self.curriculum = GoalCurriculum(options, tolerance)
         self._level_changed = True
         self._send_goal_level()
 

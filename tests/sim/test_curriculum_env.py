@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from lookahead_pybullet.options import PyBulletOptions
 from lookahead_pybullet.plugin import PyBulletSimulator
 
 from lookahead_cli.contracts import CurriculumEnv
+from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
 from lookahead_cli.task.curriculum import GoalCurriculumOptions
 
@@ -108,4 +110,36 @@ def test_no_goal_is_reached_the_step_it_is_drawn() -> None:
         d = quat.rotation_distance(torch.from_numpy(state[:, 37:41].copy()),
                                    torch.from_numpy(goal))
         assert float(d.min()) > 0.3
+    env.close()
+
+
+
+def test_a_training_tolerance_scores_successes_the_task_would_not() -> None:
+    """A goal 0.3 rad from the resting object: within a curriculum level's training
+    tolerance of 0.4 it is reached (bonus, new goal), under the task's 0.1 it is not."""
+    from lookahead_cli.task.curriculum import GoalLevel
+    from tests.fakes.hands import make_hand_batch
+
+    def step_near_goal(level):
+        batch = make_hand_batch("pybullet", task={"spawn_mode": "resting"})
+        batch.set_goal_level(level)
+        batch.reset(0)
+        q = torch.from_numpy(batch.state[:, batch.quat].copy())
+        turn = quat.from_axis_angle(torch.tensor([[0.0, 0.0, 1.0]]), torch.tensor([0.3]))
+        batch.goal[:] = quat.multiply(turn, q).numpy()
+        held = batch.state[:, batch.prev].copy()
+        out = batch.step(held)
+        batch.close()
+        return out
+
+    loose = step_near_goal(GoalLevel("yaw", 0.6, 0.45, tolerance=0.4))
+    strict = step_near_goal(GoalLevel("yaw", 0.6, 0.45))
+    assert bool(loose["success"][0]) and not bool(strict["success"][0])
+    assert float(loose["reward"][0] - strict["reward"][0]) == pytest.approx(250.0, abs=1.0)
+
+
+def test_a_training_tolerance_must_be_looser_than_the_tasks() -> None:
+    env = SIM.make_env(PyBulletOptions(), 1, seed=0)
+    with pytest.raises(UserError, match="start_tolerance"):
+        env.set_curriculum(GoalCurriculumOptions(enabled=True, start_tolerance=0.05))
     env.close()

@@ -189,3 +189,24 @@ def test_progress_term_pays_the_rotation_closed_and_nets_nothing_back_and_forth(
     assert extra(far, near) == pytest.approx(20.0 * 0.3, abs=1e-4)
     assert extra(near, far) == pytest.approx(-20.0 * 0.3, abs=1e-4)
     assert extra(far, near) + extra(near, far) == pytest.approx(0.0, abs=1e-5)
+
+
+def test_tolerance_tightens_at_each_promotion_down_to_the_tasks() -> None:
+    cur = GoalCurriculum(GoalCurriculumOptions(enabled=True, window=2, promote_at=0.5,
+                                               start_tolerance=0.3, tolerance_decay=0.5),
+                         task_tolerance=0.1)
+    assert cur.level.tolerance == 0.3 and cur.metrics()["curriculum_tolerance"] == 0.3
+    assert cur.record(2, 0)
+    assert cur.level.tolerance == pytest.approx(0.15)
+    assert cur.record(2, 0)  # 0.075 would pass the task's 0.1: the task's from now on
+    assert cur.level.tolerance is None and cur.metrics()["curriculum_tolerance"] == 0.1
+    again = GoalCurriculum(cur.options, task_tolerance=0.1)
+    again.load_state_dict(cur.state_dict())
+    assert again.level == cur.level
+    level = GoalLevel.from_json(cur.level.to_json())
+    assert level == cur.level
+
+
+def test_start_tolerance_must_be_below_start_angle() -> None:
+    with pytest.raises(ValueError, match="start_tolerance"):
+        GoalCurriculumOptions(start_tolerance=0.5, start_angle=0.4)
