@@ -93,7 +93,9 @@ class InHandTaskOptions(Options):
     )
     goal_mode: Literal["any", "vertical"] = Field(
         "any", description="'any': uniform random goal orientations (paper); 'vertical': "
-        "spawn and goals rotated about the vertical axis only (easier).",
+        "yaw-only goals (easier): each goal is the object's orientation when it is drawn, "
+        "turned about the vertical axis by a uniform angle, so it keeps the face the "
+        "object rests on (with spawn_mode 'uniform' spawns are yaw-only too).",
     )
     spawn_mode: Literal["uniform", "resting"] = Field(
         "uniform", description="'uniform': the object spawns at an orientation drawn like "
@@ -378,7 +380,9 @@ class InHandTask(Task):
 
         With ``level`` (a curriculum's), a goal near ``current``
         (:func:`~lookahead_cli.task.curriculum.sample_goal_near`); without, one drawn under
-        ``goal_mode``. Either way a draw within ``success_tolerance`` of ``current`` is
+        ``goal_mode`` (``vertical``: ``current`` turned about the world's vertical axis by
+        a uniform angle, so that a goal never asks for another face down than the one the
+        object rests on). Either way a draw within ``success_tolerance`` of ``current`` is
         drawn again (up to ``tries`` times), so that no goal counts as reached the moment
         it appears.
         """
@@ -386,7 +390,10 @@ class InHandTask(Task):
         cur = current.reshape(1, 4).float()
         goal = cur[0]
         for _ in range(tries):
-            if level is None:
+            if level is None and self.options.goal_mode == "vertical":
+                turn = self.sample_orientations(1, generator)
+                goal = quat.normalize(quat.multiply(turn, cur))[0]
+            elif level is None:
                 goal = self.sample_orientations(1, generator)[0]
             else:
                 goal = sample_goal_near(cur[0], level, generator)

@@ -210,3 +210,20 @@ def test_tolerance_tightens_at_each_promotion_down_to_the_tasks() -> None:
 def test_start_tolerance_must_be_below_start_angle() -> None:
     with pytest.raises(ValueError, match="start_tolerance"):
         GoalCurriculumOptions(start_tolerance=0.5, start_angle=0.4)
+
+
+def test_vertical_goals_keep_the_face_the_object_rests_on() -> None:
+    """A cube resting on a side face gets yaw goals on that face: the same body axis
+    points down in the goal as in the object, at a uniform yaw."""
+    task = _task(goal_mode="vertical")
+    gen = torch.Generator().manual_seed(3)
+    down = torch.tensor([0.0, 0.0, -1.0])
+    for _ in range(20):
+        current = resting_orientation(gen)
+        goals = torch.stack([task.sample_goal(current, None, gen) for _ in range(50)])
+        # the body axis that points down in `current`, seen from each goal
+        body_down = quat.rotate(quat.conjugate(current).reshape(1, 4), down.reshape(1, 3))
+        world = quat.rotate(goals, body_down.expand(50, 3))
+        torch.testing.assert_close(world, down.expand(50, 3), atol=1e-5, rtol=0)
+        angles = quat.rotation_distance(current.expand(50, 4), goals)
+        assert float(angles.max()) > 2.0
