@@ -56,3 +56,16 @@ def test_turning_measures_a_shipped_policy():
                     "--max-angle", "0.8")
     assert data["copies"] == 2 and data["max_angle"] == 0.8
     assert data["turn_rate"] > 0 and -1.0 <= data["directedness"] <= 1.0
+
+
+
+def test_the_turning_recipe_resolves_with_every_plugin_option_valid():
+    from lookahead_cli.stages.base import Layers
+    from lookahead_cli.stages.train import TrainPolicyConfig
+
+    recipe = ROOT / "examples" / "cube-turning-mujoco.yaml"
+    cfg = Layers([recipe]).resolve(TrainPolicyConfig).config
+    assert cfg.sim.name == "mujoco" and cfg.curriculum.enabled
+    assert cfg.curriculum.promote_at == 0.45 and cfg.num_envs == 32
+    sim = cfg.sim.options if isinstance(cfg.sim.options, dict) else cfg.sim.options.model_dump()
+    assert sim["task"]["progress_scale"] == 20.0 and sim["wrist_kv"] == 1.0

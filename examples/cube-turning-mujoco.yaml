@@ -1,0 +1,29 @@
+# The best recipe so far for turning the cube (issue 14; run e of docs/results.md §11):
+# the goal curriculum with a lower bar and demotion, resting spawns, potential-based
+# progress shaping, an exploration floor, on MuJoCo for its speed (32 copies, one core).
+#
+#   lookahead train-policy --config examples/cube-turning-mujoco.yaml --run-dir runs/cube-e
+#   lookahead benchmark learn runs/cube-e --every 10 --episodes 16 --num-envs 16
+#
+# It does not yet reach the paper's goals (see docs/results.md §11 for what it reaches).
+sim:
+  name: mujoco
+  options:
+    object: cube
+    actuation: full
+    wrist_kv: 1.0          # run e's physics (the default became 4 after run d started)
+    task:
+      spawn_mode: resting   # a face down: no toppling in the first second
+      progress_scale: 20.0  # pays each step toward the goal (0: the paper's reward)
+policy:
+  name: ppo
+  options:
+    min_log_std: -1.05      # action std >= 0.35 (it fell to 0.2 without, run c)
+    keep_checkpoints: 1000  # every numbered checkpoint, for benchmark learn
+num_envs: 32
+steps: 30000000
+keep_transitions: false
+curriculum:
+  enabled: true
+  promote_at: 0.45
+  demote_at: 0.25
