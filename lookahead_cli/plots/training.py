@@ -10,7 +10,8 @@ from . import save_figure
 
 def plot_learning_curve(rows: list[dict[str, Any]], path: Path, title: str = "") -> Path | None:
     """Episode reward and consecutive successes against steps, as a PNG; with a goal
-    curriculum, a third panel shows its widest goal distance, with a line at each stage.
+    curriculum, a third panel shows its widest goal distance, with a line at each stage
+    (and its training success tolerance when it tightens one).
 
     Args:
         rows: ``metrics.jsonl`` rows (each with ``step``; episode metrics where known).
@@ -56,6 +57,12 @@ def plot_learning_curve(rows: list[dict[str, Any]], path: Path, title: str = "")
                 previous = stage
         ax_c.set_ylabel("curriculum: widest\ngoal distance (rad)")
         ax_c.grid(alpha=0.3)
+        tolerance = sorted((r["step"], r["curriculum_tolerance"]) for r in rows
+                           if "step" in r and "curriculum_tolerance" in r)
+        if tolerance:  # a tightening success tolerance: dashed, same axis (rad)
+            ax_c.step([s for s, _ in tolerance], [t for _, t in tolerance], where="post",
+                      color="tab:orange", lw=1.2, ls="--", label="success tolerance (rad)")
+            ax_c.legend(fontsize=8, loc="upper left")
     axes[-1].set_xlabel("environment steps")
     if title:
         fig.suptitle(title)
