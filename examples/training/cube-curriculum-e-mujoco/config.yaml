@@ -36,6 +36,9 @@ sim:
       fall_distance: 0.2
       goal_mode: any
       spawn_mode: resting
+      action_mode: absolute
+      relative_step: 0.05
+      target_moving_average: 1.0
       include_angular_velocity: false
       max_episode_steps: 600
     integrator: implicitfast
@@ -130,3 +133,5 @@ curriculum:
   promote_at: 0.45
   demote_at: 0.25
   window: 256
+  start_tolerance: null
+  tolerance_decay: 0.8
