@@ -30,6 +30,7 @@ import yaml
 from lookahead_cli import registry
 from lookahead_cli.artifacts import read_run_config
 from lookahead_cli.contracts import CurriculumEnv
+from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
 from lookahead_cli.task.curriculum import GoalCurriculumOptions
 
@@ -57,6 +58,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
 
+    if not (args.run / "config.yaml").is_file():
+        parser.error(f"{args.run} is not a train-policy run (no config.yaml)")
+    try:
+        return _measure(parser, args)
+    except UserError as exc:
+        parser.error(str(exc))
+
+
+def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     saved = read_run_config(args.run)
     sim = registry.load("simulator", saved["sim"]["name"])
     options = dict(saved["sim"]["options"])

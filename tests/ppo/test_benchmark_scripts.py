@@ -69,3 +69,10 @@ def test_the_turning_recipe_resolves_with_every_plugin_option_valid():
     assert cfg.curriculum.promote_at == 0.45 and cfg.num_envs == 32
     sim = cfg.sim.options if isinstance(cfg.sim.options, dict) else cfg.sim.options.model_dump()
     assert sim["task"]["progress_scale"] == 20.0 and sim["wrist_kv"] == 1.0
+
+
+def test_turning_refuses_a_missing_run_in_one_line(tmp_path):
+    out = subprocess.run([sys.executable, str(SCRIPTS / "turning.py"), str(tmp_path / "no")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert "is not a train-policy run" in out.stderr
