@@ -428,6 +428,10 @@ class TrainContext:
             dynamics dataset.
         demonstrations: a teacher's transitions to imitate, for a plugin whose
             :attr:`PolicyPlugin.learns_from_demonstrations` is ``True`` (``None``: none).
+        init_from: a policy directory of this plugin (a finished run's ``policy/`` or a
+            checkpoint) whose networks start a fresh run, for a plugin whose
+            :attr:`PolicyPlugin.warm_starts` is ``True``; the optimiser, schedule and
+            counters start fresh (``None``: random initialisation; ignored on resume).
     """
 
     run_dir: Path
@@ -439,6 +443,7 @@ class TrainContext:
     should_stop: Callable[[], bool]
     transition_sink: TransitionSink | None = None
     demonstrations: Demonstrations | None = None
+    init_from: Path | None = None
 
 
 class PolicyPlugin(PluginFactory):
@@ -447,9 +452,12 @@ class PolicyPlugin(PluginFactory):
     Attributes:
         learns_from_demonstrations: ``train`` uses ``ctx.demonstrations`` (the core
             refuses ``train-policy --demos`` for a plugin that does not).
+        warm_starts: ``train`` starts from ``ctx.init_from``'s networks (the core
+            refuses ``train-policy --init-from`` for a plugin that does not).
     """
 
     learns_from_demonstrations: ClassVar[bool] = False
+    warm_starts: ClassVar[bool] = False
 
     @abc.abstractmethod
     def train(self, env: VectorEnv, options: BaseModel, ctx: TrainContext) -> Policy:

@@ -191,11 +191,11 @@ def trim_metrics(run: RunDir, step: int) -> int:
     return len(rows) - len(keep)
 
 
-def find_resume_checkpoint(run_dir: Path) -> Path:
+def find_resume_checkpoint(run_dir: Path, role: str = "--resume") -> Path:
     """The checkpoint to resume ``run_dir`` from: ``checkpoints/last``, else the newest.
 
     Raises:
-        UserError: the run has no checkpoint.
+        UserError: the run has no checkpoint (the line starts with ``role``).
     """
     ckpts = Path(run_dir) / "checkpoints"
     last = ckpts / "last"
@@ -204,7 +204,7 @@ def find_resume_checkpoint(run_dir: Path) -> Path:
     others = sorted(p for p in ckpts.glob("step_*") if p.is_dir())
     if others:
         return others[-1]
-    raise UserError(f"--resume: {run_dir} has no checkpoint to resume from (looked in {ckpts})")
+    raise UserError(f"{role}: {run_dir} has no checkpoint to start from (looked in {ckpts})")
 
 
 def checkpoint_step(path: Path) -> int:
@@ -258,9 +258,9 @@ def limit_sink(add: Callable[..., None], num_envs: int,
 def make_context(
     run: RunDir, total_steps: int, device: torch.device, seed: int,
     resume_from: Path | None, monitor: TrainingMonitor, stop: Callable[[], bool],
-    sink: Callable[..., None] | None,
+    sink: Callable[..., None] | None, init_from: Path | None = None,
 ) -> TrainContext:
     """The :class:`TrainContext` a policy plugin's ``train`` gets."""
     return TrainContext(run_dir=run.path, total_steps=int(total_steps), device=device,
                         seed=int(seed), resume_from=resume_from, log=monitor.log,
-                        should_stop=stop, transition_sink=sink)
+                        should_stop=stop, transition_sink=sink, init_from=init_from)

@@ -39,6 +39,7 @@ FLAG_PATHS: dict[str, str] = {
     "dynamics": "dynamics.name",
     "planner": "planner.name",
     "demos": "demos",
+    "init_from": "init_from",
     "horizon": "planner.options.horizon",
     "trajectories": "planner.options.trajectories",
     "elites": "planner.options.elites",

@@ -71,6 +71,14 @@ class TrainPolicyConfig(CommandConfig):
     )
     max_demos: int = Field(200_000, gt=0, description="Use at most this many rows of "
                            "--demos (the first ones).")
+    init_from: Path | None = Field(
+        None, description="Start from another run's networks (warm start, fine-tuning): a "
+        "train-policy run directory (its policy/, else its last checkpoint) or a policy or "
+        "checkpoint directory, for a policy plugin that warm-starts. Weights and "
+        "normalisers come from there; the optimiser, learning-rate schedule, counters and "
+        "curriculum start fresh under this run's config. Its layout must be the "
+        "simulator's; its network sizes must be this run's.",
+    )
     curriculum: GoalCurriculumOptions = Field(
         default_factory=GoalCurriculumOptions, description="Goal curriculum for training "
         "(a simulator that offers it: goals near the object's orientation, widening as "
@@ -166,6 +174,7 @@ def train_policy(cfg: TrainPolicyConfig, run_dir: Path | None = None,
     # here, before a run directory exists
     task = resolved.factory("sim").make_task(resolved.options("sim"))
     demos = load_demonstrations(cfg, task, resolved.factory("policy"))
+    init_from = warm_start_source(cfg, task, resolved.factory("policy"))
     old_manifest = _read_json(resume / "manifest.json") if resume is not None else {}
     run = open_run(COMMAND, resolved, run_dir,
                    tag=str(cfg.sim.options.get("object", cfg.sim.name)))
@@ -178,7 +187,9 @@ def train_policy(cfg: TrainPolicyConfig, run_dir: Path | None = None,
     try:
         if cfg.demos is not None:
             run.add_input("demos", cfg.demos)
-        report = _train(run, resolved, cfg, resume_from, start_step, demos)
+        if init_from is not None:
+            run.add_input("init_from", init_from)
+        report = _train(run, resolved, cfg, resume_from, start_step, demos, init_from)
     except KeyboardInterrupt:
         run.write_manifest("interrupted")
         raise
@@ -232,6 +243,41 @@ def load_demonstrations(cfg: TrainPolicyConfig, task: Task,
                           str(cfg.demos))
 
 
+def warm_start_source(cfg: TrainPolicyConfig, task: Task,
+                      learner: PolicyPlugin) -> Path | None:
+    """The policy directory ``cfg.init_from`` names (``None``: no warm start).
+
+    A run directory stands for its ``policy/`` (a finished run) or else its last
+    checkpoint; a policy or checkpoint directory stands for itself, and the run it lies in
+    (``RUN/policy``, ``RUN/checkpoints/NAME``) gives the layout to check.
+
+    Raises:
+        UserError: the plugin does not warm-start, the path does not exist or holds no
+            policy, or the run's layout differs from the task's (both layouts in the line).
+    """
+    if cfg.init_from is None:
+        return None
+    if not learner.warm_starts:
+        raise UserError(f"init_from: policy plugin '{cfg.policy.name}' cannot start from "
+                        "another run's networks")
+    path = Path(cfg.init_from)
+    if not path.is_dir():
+        raise UserError(f"init_from: {path} is not a directory (give a train-policy run, "
+                        "its policy/ or one of its checkpoints)")
+    if (path / "config.yaml").is_file():
+        run_dir = path
+        policy_dir = path / "policy" if (path / "policy").is_dir() else \
+            training.find_resume_checkpoint(path, "init_from")
+    else:
+        policy_dir = path
+        run_dir = path.parent if path.parent.name != "checkpoints" else path.parent.parent
+    recorded = layouts.read_run_layout(run_dir)
+    if recorded is not None:
+        layouts.require_match(layouts.FullLayout.of_task(task, cfg.sim.name), recorded,
+                              f"simulator '{cfg.sim.name}'", f"init_from run {run_dir}")
+    return policy_dir
+
+
 def training_config_of(path: Path) -> dict[str, Any]:
     """The saved config of a train-policy run, as a plain dict."""
     from ..artifacts import read_run_config
@@ -259,7 +305,7 @@ def _transitions_path(run: runs.RunDir, cfg: TrainPolicyConfig, start_step: int)
 
 def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
            resume_from: Path | None, start_step: int,
-           demos: Demonstrations | None) -> dict[str, Any]:
+           demos: Demonstrations | None, init_from: Path | None) -> dict[str, Any]:
     device = runs.resolve_device(cfg.device)
     if cfg.torch_threads:
         torch.set_num_threads(cfg.torch_threads)
@@ -283,7 +329,7 @@ def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
         if cfg.curriculum.enabled:
             start_curriculum(env, cfg.curriculum, cfg.sim.name)
         ctx = training.make_context(run, cfg.steps, device, cfg.seed, resume_from, monitor,
-                                    stop, sink)
+                                    stop, sink, init_from)
         ctx.demonstrations = demos
         policy = checks.call(checks.label_of(pol_factory), "train()", pol_factory.train,
                              env, pol_opts, ctx)

@@ -60,6 +60,13 @@ def bounds_loss(mu: torch.Tensor, bound: float = 1.1) -> torch.Tensor:
     return (high + low).sum(-1).mean()
 
 
+def mean_saturation(mu: torch.Tensor, bound: float = 1.0) -> float:
+    """Share of action means outside ``[-bound, bound]``. The environment clamps actions
+    to the bounds, so past them every sample near the mean gives the hand the same bound:
+    that component has stopped exploring, and only the bounds loss pulls it back."""
+    return float((mu.abs() > bound).float().mean()) if mu.numel() else 0.0
+
+
 _LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
 
 
@@ -226,6 +233,7 @@ class PPO:
         out = {k: v / max(count, 1) for k, v in sums.items()}
         out["learning_rate"] = self.lr
         out["action_std"] = float(storage.log_std.exp().mean())
+        out["mean_saturation"] = mean_saturation(storage.mu)
         if cloning:
             out["bc_weight"] = bc_weight
         return out

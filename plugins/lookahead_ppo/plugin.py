@@ -89,6 +89,8 @@ class PPOPlugin(PolicyPlugin):
     summary = "PPO actor-critic with GAE, KL-adaptive LR, obs/value normalisation."
     #: ``train-policy --demos``: behaviour cloning before and during PPO (:mod:`.demos`).
     learns_from_demonstrations = True
+    #: ``train-policy --init-from``: a fresh run starts from another ppo policy's networks.
+    warm_starts = True
 
     def train(self, env: VectorEnv, options: PPOOptions, ctx: TrainContext) -> PPOPolicy:
         """Train on ``env`` until ``ctx.total_steps``; checkpoints in ``<run>/checkpoints``.

@@ -205,6 +205,24 @@ class OnPolicyRunner:
             self.env.load_curriculum_state(trainer.get("curriculum") or {})
         self.last_saved = (Path(directory), self.step)
 
+    def warm_start(self, directory: Path) -> None:
+        """Start from another policy's networks and normalisers (weights only: the
+        optimiser, learning rate, RNG and counters stay this run's).
+
+        Raises:
+            UserError: not a ppo policy directory, or one whose networks have other
+                parameters or shapes than this run's.
+        """
+        source, _options, _meta = ckpt.read_policy(directory, self.device)
+        mine, theirs = self.model.state_dict(), source.state_dict()
+        differ = sorted(k for k in mine.keys() | theirs.keys()
+                        if k not in mine or k not in theirs or mine[k].shape != theirs[k].shape)
+        if differ:
+            raise UserError(f"init_from: the networks in {directory} differ from this run's "
+                            f"({', '.join(differ[:3])}{', ...' if len(differ) > 3 else ''}); "
+                            "give this run the same policy.options network sizes")
+        self.model.load_state_dict(theirs)
+
     def _diverged(self, exc: NonFiniteLoss) -> UserError:
         if self.last_saved is not None:
             keep = f"the last good checkpoint is {self.last_saved[0]} (step {self.last_saved[1]})"
@@ -225,11 +243,14 @@ class OnPolicyRunner:
             UserError: a non-finite loss (the last good checkpoint is kept).
         """
         ctx, opt, env, model = self.ctx, self.opt, self.env, self.model
-        if ctx.resume_from is not None:
+        fresh = ctx.resume_from is None
+        if not fresh:
             self.load_checkpoint(Path(ctx.resume_from))
+        elif ctx.init_from is not None:
+            self.warm_start(Path(ctx.init_from))
         state, goal = env.reset(seed=int(ctx.seed) + _RESEED * self.iteration)
         obs = self._observe(state, goal)
-        if opt.normalize_input and ctx.resume_from is None:
+        if opt.normalize_input and fresh and ctx.init_from is None:
             model.obs_norm.update(obs)
         if ctx.resume_from is None and self.demos is not None and opt.bc_pretrain_epochs > 0:
             ctx.log(0, {**pretrain(model, self.demos, opt, self.generator),

@@ -9,6 +9,7 @@ from lookahead_ppo.algorithm import (
     bounds_loss,
     clipped_surrogate_loss,
     gaussian_kl,
+    mean_saturation,
     value_loss,
 )
 from lookahead_ppo.storage import compute_gae
@@ -100,6 +101,12 @@ def test_adaptive_lr_rules():
 def test_bounds_loss_only_outside_the_soft_bound():
     assert bounds_loss(torch.tensor([[0.5, -1.0]])).item() == 0.0
     assert bounds_loss(torch.tensor([[1.6, -1.3]])).item() == pytest.approx(0.25 + 0.04)
+
+
+def test_mean_saturation_counts_means_past_the_action_bounds():
+    mu = torch.tensor([[0.5, -1.0, 1.2, -3.0], [0.0, 0.9, 1.0001, -0.2]])
+    assert mean_saturation(mu) == pytest.approx(3 / 8)
+    assert mean_saturation(torch.zeros(0, 4)) == 0.0
 
 
 def test_fast_gaussian_log_prob_and_entropy_match_torch():

@@ -78,8 +78,10 @@ def test_metrics_rows_carry_the_global_step_and_episode_stats(tmp_path):
     assert [r["step"] for r in rec.rows] == [32, 64, 96]
     last = rec.rows[-1]
     for key in ("episode_reward", "episode_length", "consecutive_successes", "kl",
-                "learning_rate", "value_loss", "policy_loss", "steps_per_s"):
+                "learning_rate", "value_loss", "policy_loss", "steps_per_s",
+                "mean_saturation"):
         assert key in last and np.isfinite(last[key])
+    assert 0.0 <= last["mean_saturation"] <= 1.0
     assert last["episode_length"] <= 10
 
 
