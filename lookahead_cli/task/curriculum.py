@@ -70,6 +70,13 @@ class GoalCurriculumOptions(Options):
         "ended) the share is computed over; the window restarts after a promotion or "
         "demotion.",
     )
+    yaw_direction: Literal["both", "positive"] = Field(
+        "both", description="Which way yaw-stage goals lie from the object: 'both' (either "
+        "side, at random) or 'positive' (always counter-clockwise seen from above, so "
+        "that reaching one goal after another means turning steadily one way, a "
+        "z-rotation curriculum as in Hora and MuJoCo Playground's LEAP z-rotation). "
+        "Evaluation still sees the task's goals.",
+    )
     start_tolerance: float | None = Field(
         None, gt=0, description="Success tolerance (rad) while training starts, looser "
         "than the task's success_tolerance; each promotion multiplies it by "
@@ -104,16 +111,19 @@ class GoalLevel:
     max_angle: float
     min_angle: float
     tolerance: float | None = None
+    #: yaw-stage goals: on either side (``"both"``) or counter-clockwise (``"positive"``)
+    yaw_direction: str = "both"
 
     def to_json(self) -> dict[str, Any]:
         return {"stage": self.stage, "max_angle": self.max_angle, "min_angle": self.min_angle,
-                "tolerance": self.tolerance}
+                "tolerance": self.tolerance, "yaw_direction": self.yaw_direction}
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> GoalLevel:
         tol = data.get("tolerance")
         return cls(str(data["stage"]), float(data["max_angle"]),  # type: ignore[arg-type]
-                   float(data["min_angle"]), None if tol is None else float(tol))
+                   float(data["min_angle"]), None if tol is None else float(tol),
+                   str(data.get("yaw_direction", "both")))
 
 
 class GoalCurriculum:
@@ -140,7 +150,7 @@ class GoalCurriculum:
         """The goal family and distances now in force."""
         o = self.options
         return GoalLevel(o.stages[self.stage_index], self.max_angle, o.min_angle,
-                         self.tolerance)
+                         self.tolerance, o.yaw_direction)
 
     @property
     def finished(self) -> bool:
@@ -233,20 +243,23 @@ def _about(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
     return quat.from_axis_angle(axis.reshape(1, 3), angle.reshape(1))[0]
 
 
-def _signed_band(level: GoalLevel, generator: torch.Generator | None) -> torch.Tensor:
-    """An angle with ``min_angle <= |angle| <= max_angle``, uniform in magnitude."""
+def _signed_band(level: GoalLevel, generator: torch.Generator | None,
+                 positive: bool = False) -> torch.Tensor:
+    """An angle with ``min_angle <= |angle| <= max_angle``, uniform in magnitude, of a
+    random sign (``positive``: always positive; the same random draws either way)."""
     u = torch.rand(2, generator=generator, dtype=torch.float64)
     hi = min(level.max_angle, math.pi)
     lo = min(level.min_angle, hi)
     magnitude = lo + u[0] * (hi - lo)
-    return torch.where(u[1] < 0.5, -magnitude, magnitude)
+    return magnitude if positive else torch.where(u[1] < 0.5, -magnitude, magnitude)
 
 
 def sample_goal_near(current: torch.Tensor, level: GoalLevel,
                      generator: torch.Generator | None = None) -> torch.Tensor:
     """One goal ``(x, y, z, w)`` for an object at orientation ``current`` ``[4]``.
 
-    ``yaw``: ``rot_z(d) * current`` with ``min_angle <= |d| <= max_angle``;
+    ``yaw``: ``rot_z(d) * current`` with ``min_angle <= |d| <= max_angle`` (``d > 0``
+    with ``yaw_direction: positive``);
     ``face_down``: a quarter turn about one of the object's two most nearly horizontal
     body axes (rolling a resting box onto a neighbouring face), then a yaw with
     ``|d| <= max_angle``;
@@ -256,7 +269,7 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
     cur = quat.normalize(current.to(torch.float64).reshape(4))
     z = torch.tensor(_Z, dtype=torch.float64)
     if level.stage == "yaw":
-        rot = _about(z, _signed_band(level, generator))
+        rot = _about(z, _signed_band(level, generator, level.yaw_direction == "positive"))
     elif level.stage == "face_down":
         u = torch.rand(3, generator=generator, dtype=torch.float64)
         # roll over an edge: a quarter turn about one of the two most nearly horizontal

@@ -109,6 +109,26 @@ def test_yaw_goals_keep_the_vertical_axis_of_the_object() -> None:
     assert torch.allclose(body_up_cur, body_up_goal, atol=1e-5)
 
 
+def test_positive_yaw_goals_lie_counter_clockwise_of_the_object() -> None:
+    gen = torch.Generator().manual_seed(5)
+    current = quat.random_uniform(200, gen)
+    for direction, expect_negative in (("positive", False), ("both", True)):
+        level = GoalLevel("yaw", 2.0, 0.2, yaw_direction=direction)
+        goals = torch.stack([sample_goal_near(q, level, gen) for q in current])
+        # the world-frame rotation from the object to its goal, as a signed angle about z
+        rot = quat.difference(goals, current)  # goal * conj(current)
+        angle = 2.0 * torch.atan2(rot[:, 2], rot[:, 3])
+        angle = torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
+        assert float(angle.abs().min()) >= 0.2 - 1e-4 and float(angle.abs().max()) <= 2.0 + 1e-4
+        assert bool((angle < 0).any()) == expect_negative
+        assert bool((angle > 0).all()) != expect_negative
+    # the level travels to the workers as JSON with its direction
+    level = GoalLevel("yaw", 1.0, 0.2, 0.3, "positive")
+    assert GoalLevel.from_json(level.to_json()) == level
+    assert GoalCurriculum(GoalCurriculumOptions(enabled=True, yaw_direction="positive")
+                          ).level.yaw_direction == "positive"
+
+
 def test_face_down_goals_are_quarter_turns_onto_another_face() -> None:
     gen = torch.Generator().manual_seed(5)
     level = GoalLevel("face_down", 0.0 + 1e-9, 0.0)
