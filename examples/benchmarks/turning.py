@@ -10,7 +10,10 @@ the signed yaw error to the goal before the step. Prints one JSON object:
 * ``directedness``: the share of the turning spent toward the goal,
   ``sum(turn * sign(error)) / sum(|turn|)``: 1 turns only toward the goal, 0 is a random
   walk, -1 turns away. A policy that earns its goals by agitating the object has a high
-  ``turn_rate`` and a ``directedness`` near 0.
+  ``turn_rate`` and a ``directedness`` near 0;
+* ``mean_saturation`` and ``mean_excess``: the share of the policy's mean action
+  components past the action bounds, and their mean distance beyond them (past +-1 the
+  hand gets the bound whatever the noise, so that component no longer explores).
 
     python examples/benchmarks/turning.py RUN [--checkpoint step_000006553600] \\
         [--num-envs 8] [--steps 600] [--sample] [--max-angle 1.0] [--set goal_mode=any]
@@ -90,13 +93,19 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             enabled=True, stages=["yaw"], start_angle=args.max_angle,
             min_angle=min(0.2, args.max_angle / 2), promote_at=1.0, window=10**9))
     state, goal = env.reset(args.seed)
-    turned = toward = 0.0
-    goals = falls = 0
+    turned = toward = excess = 0.0
+    goals = falls = saturated = outputs = 0
     try:
         for _ in range(args.steps):
             s, g = torch.from_numpy(state), torch.from_numpy(goal)
             with torch.no_grad():
-                action = policy.act(task.observe(s, g), deterministic=not args.sample)
+                dist, _value = policy.distribution_and_value(task.observe(s, g))
+                action = dist.sample() if args.sample else dist.mean
+            # the policy's mean before the clamp: past +-1 the hand gets the bound
+            past = (dist.mean.abs() - 1.0).clamp(min=0.0)
+            saturated += int((past > 0).sum())
+            excess += float(past.sum())
+            outputs += past.numel()
             result = env.step(action.clamp(-1.0, 1.0).numpy())
             before = s[:, qs]
             after = torch.from_numpy(result.info["final_state"])[:, qs]
@@ -119,6 +128,8 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         "goals_per_window": goals / windows, "falls_per_window": falls / windows,
         "turn_rate": turned / seconds,
         "directedness": toward / turned if turned > 0 else math.nan,
+        "mean_saturation": saturated / max(outputs, 1),
+        "mean_excess": excess / max(outputs, 1),
     }))
     return 0
 
