@@ -132,19 +132,33 @@ def read_run_config(path: Path) -> dict[str, Any]:
     return data
 
 
+def locate_policy(path: Path | None, role: str = "--policy-run") -> tuple[Path, Path]:
+    """The run directory and the policy directory that ``path`` names: a finished
+    ``train-policy`` run (its ``policy/``), or one checkpoint of a run
+    (``RUN/checkpoints/NAME``, also of a run still training), used with that run's config.
+
+    Raises:
+        UserError: a missing flag or directory, or not a finished run nor a checkpoint.
+    """
+    if path is not None and Path(path).parent.name == "checkpoints" and Path(path).is_dir():
+        return require_run_dir(Path(path).parent.parent, role), Path(path)
+    run = require_run_dir(path, role, must_have="policy")
+    return run, run / "policy"
+
+
 def load_policy_run(path: Path | None, device: Any, role: str = "--policy-run") -> PolicyRun:
-    """Load the final policy of a ``train-policy`` run directory.
+    """Load the policy that ``path`` names (see :func:`locate_policy`) with its run's
+    simulator settings.
 
     Raises:
         UserError: missing directory, not a train-policy run, or an unloadable policy.
     """
-    path = require_run_dir(path, role, must_have="policy")
+    path, weights = locate_policy(path, role)
     cfg = read_run_config(path)
     if "policy" not in cfg or "sim" not in cfg:
         raise UserError(f"{role}: {path} is not a train-policy run (no policy/sim in config)")
     choice = PolicyChoice.model_validate(cfg["policy"])
     factory = registry.load("policy", choice.name)
-    weights = path / "policy"
     try:
         policy = factory.load(weights, device)
     except UserError:

@@ -102,7 +102,9 @@ DynamicsOpt = field_option(_Plugins, "dynamics.name", "--dynamics")
 PlannerOpt = field_option(_Plugins, "planner.name", "--planner")
 PolicyRunOpt = Annotated[
     Optional[Path],
-    typer.Option("--policy-run", help="Run directory of a train-policy run.", show_default=False),
+    typer.Option("--policy-run", help="Run directory of a train-policy run, or one of its "
+                 "checkpoints (RUN/checkpoints/NAME, also while it trains).",
+                 show_default=False),
 ]
 DynamicsRunOpt = Annotated[
     Optional[Path],

@@ -57,7 +57,8 @@ class CollectConfig(CommandConfig):
     sim: SimOverride = Field(default_factory=SimOverride, description="Simulator: the "
                              "policy run's, with these options laid over it (without a "
                              "policy run: pybullet).")
-    policy_run: Optional[Path] = Field(None, description="train-policy run whose policy "
+    policy_run: Optional[Path] = Field(None, description="train-policy run (or one of its "
+                                       "checkpoints, RUN/checkpoints/NAME) whose policy "
                                        "explores; None: uniform random actions in [-1, 1].")
     transitions: int = Field(100_000, gt=0, description="Transitions to collect, over all "
                              "copies (rounded up to whole steps of every copy).")

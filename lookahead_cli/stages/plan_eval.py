@@ -21,7 +21,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from .. import registry, runs
-from ..artifacts import shipped
+from ..artifacts import locate_policy, shipped
 from ..config import PlannerChoice, Resolved, SimOverride, load_choice
 from ..console import err_console
 from ..evaluation import EpisodeResult, episodes_csv
@@ -85,7 +85,7 @@ def _artifacts(cfg: PlanEvalConfig) -> None:
                           f"({cfg.episodes} episodes per method); --policy-run and "
                           "--dynamics-run take your own", highlight=False, markup=False,
                           soft_wrap=True)
-    runs.require_run_dir(cfg.policy_run, "--policy-run", must_have="policy")
+    locate_policy(cfg.policy_run)
     runs.require_run_dir(cfg.dynamics_run, "--dynamics-run", must_have="model")
 
 

@@ -46,8 +46,9 @@ class EvaluationConfig(CommandConfig):
                              "policy run's, with these options laid over it (e.g. object).")
     planner: PlannerChoice = Field(default_factory=PlannerChoice, description="Planner "
                                    "(PPO-MPC).")
-    policy_run: Optional[Path] = Field(None, description="train-policy run directory "
-                                       "(default: the shipped artifacts).")
+    policy_run: Optional[Path] = Field(None, description="train-policy run directory, or "
+                                       "one of its checkpoints (RUN/checkpoints/NAME; "
+                                       "default: the shipped artifacts).")
     dynamics_run: Optional[Path] = Field(None, description="fit-dynamics run directory "
                                          "(default: the shipped artifacts).")
     episodes: int = Field(20, ge=1, description="Episodes per method (the same starts "
