@@ -70,6 +70,8 @@ def test_the_turning_recipe_resolves_with_every_plugin_option_valid():
     assert cfg.curriculum.promote_at == 0.45 and cfg.num_envs == 32
     sim = cfg.sim.options if isinstance(cfg.sim.options, dict) else cfg.sim.options.model_dump()
     assert sim["task"]["progress_scale"] == 20.0 and sim["wrist_kv"] == 1.0
+    assert sim["task"]["include_angular_velocity"] is True
+    assert cfg.policy.options["bounds_loss_coef"] == 0.1
 
 
 def test_turning_refuses_a_missing_run_in_one_line(tmp_path):
