@@ -36,7 +36,7 @@ from ..config import (
     lay_sim_over,
     load_choice,
 )
-from ..console import err_console
+from ..console import err_console, progress_display
 from ..data.collector import UNIFORM, ShardJob, check_policy, run_shard, worker_main
 from ..data.merge import merge_datasets
 from ..data.reader import TransitionDataset
@@ -220,10 +220,10 @@ class _progress:
     """A rich progress bar over transitions, on stderr."""
 
     def __init__(self, total: int) -> None:
-        self.progress = Progress(TextColumn("[bold]collect[/]"), BarColumn(),
-                                 MofNCompleteColumn(), TextColumn("transitions"),
-                                 TimeRemainingColumn(), console=err_console)
-        self.task = self.progress.add_task("collect", total=total)
+        self.progress = progress_display(TextColumn("[bold]collect[/]"), BarColumn(),
+                                         MofNCompleteColumn(), TextColumn("transitions"),
+                                         TimeRemainingColumn())
+        self.task = self.progress.add_task("collect transitions", total=total)
 
     def __enter__(self) -> tuple[Progress, Any]:
         self.progress.start()

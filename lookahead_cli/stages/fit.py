@@ -16,11 +16,11 @@ from pathlib import Path
 from typing import Any, Optional
 
 from pydantic import Field
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn
 
 from .. import layouts, registry, runs
 from ..config import CommandConfig, DynamicsChoice, Options, Resolved
-from ..console import err_console
+from ..console import err_console, progress_display
 from ..contracts import EpochBudget, TrainContext
 from ..data import model_errors, report
 from ..data.reader import TransitionDataset, open_dataset
@@ -73,10 +73,10 @@ class EpochMonitor:
     def __init__(self, run: runs.RunDir, total: int, tensorboard: bool) -> None:
         """``total``: epochs the bar counts to (0: unknown)."""
         self.run = run
-        self.progress = Progress(TextColumn("[bold]fit[/]"), BarColumn(), MofNCompleteColumn(),
-                                 TextColumn("epochs  val {task.fields[val]}  "
-                                            "best {task.fields[best]}"),
-                                 console=err_console, transient=False)
+        self.progress = progress_display(TextColumn("[bold]fit[/]"), BarColumn(),
+                                         MofNCompleteColumn(),
+                                         TextColumn("epochs  val {task.fields[val]}  "
+                                                    "best {task.fields[best]}"))
         self.task = self.progress.add_task("fit", total=total or None, val="-", best="-")
         self.tb = None
         if tensorboard:

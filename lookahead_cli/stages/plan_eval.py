@@ -18,12 +18,12 @@ from typing import Any
 import torch
 from pydantic import Field
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
 from .. import registry, runs
 from ..artifacts import locate_policy, shipped
 from ..config import PlannerChoice, Resolved, SimOverride, load_choice
-from ..console import err_console
+from ..console import err_console, progress_display
 from ..evaluation import EpisodeResult, episodes_csv
 from ..metrics import rows_csv, rows_markdown
 from ..sweeps.evaluate import evaluate_methods
@@ -196,8 +196,8 @@ class _Progress:
 
     def __init__(self, console: Console, episodes: int) -> None:
         self.episodes = episodes
-        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                            TimeElapsedColumn(), console=console, transient=False)
+        self.bar = progress_display(TextColumn("{task.description}"), BarColumn(),
+                                    MofNCompleteColumn(), TimeElapsedColumn(), console=console)
 
     def __enter__(self) -> _Progress:
         self.bar.start()

@@ -6,8 +6,9 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
+from ..console import progress_display
 from ..runs import RunDir, StopFlag
 from .cells import Cell, CellFn
 from .executors import Executor, make_executor
@@ -42,8 +43,8 @@ def run_sweep(
     """
     cells_dir = Path(run.path) / "cells"
     total = len(cells)
-    progress = Progress(TextColumn("cells"), BarColumn(), MofNCompleteColumn(),
-                        TimeElapsedColumn(), console=console, transient=True)
+    progress = progress_display(TextColumn("cells"), BarColumn(), MofNCompleteColumn(),
+                                TimeElapsedColumn(), console=console, transient=True)
     state = {"skipped": 0}
 
     def say(text: str) -> None:
