@@ -174,7 +174,9 @@ def train_policy(cfg: TrainPolicyConfig, run_dir: Path | None = None,
     # here, before a run directory exists
     task = resolved.factory("sim").make_task(resolved.options("sim"))
     demos = load_demonstrations(cfg, task, resolved.factory("policy"))
-    init_from = warm_start_source(cfg, task, resolved.factory("policy"))
+    # a resumed run continues from its own checkpoint: its source need not exist any more
+    init_from = warm_start_source(cfg, task, resolved.factory("policy")) if resume is None \
+        else None
     old_manifest = _read_json(resume / "manifest.json") if resume is not None else {}
     run = open_run(COMMAND, resolved, run_dir,
                    tag=str(cfg.sim.options.get("object", cfg.sim.name)))

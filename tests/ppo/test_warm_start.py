@@ -97,6 +97,13 @@ def test_train_policy_init_from_end_to_end(tmp_path):
     # the normaliser continued from the first run's count (a fresh run would start at 0)
     before, _o, _m = read_policy(first / "policy", torch.device("cpu"))
     assert float(model.obs_norm.count) > float(before.obs_norm.count)
+    # resuming the warm-started run needs its own checkpoint only, not the source
+    moved = tmp_path / "first-moved"
+    first.rename(moved)
+    result = runner.invoke(app, ["train-policy", "--resume", str(second), "--steps", "64",
+                                 "--json"])
+    assert result.exit_code == 0, result.output
+    moved.rename(first)
     # a checkpoint directory works too
     result = runner.invoke(app, ["train-policy", *GYM, "--steps", "32", "--init-from",
                                  str(first / "checkpoints" / "last"),
