@@ -13,7 +13,12 @@ the signed yaw error to the goal before the step. Prints one JSON object:
   ``turn_rate`` and a ``directedness`` near 0;
 * ``mean_saturation`` and ``mean_excess``: the share of the policy's mean action
   components past the action bounds, and their mean distance beyond them (past +-1 the
-  hand gets the bound whatever the noise, so that component no longer explores).
+  hand gets the bound whatever the noise, so that component no longer explores);
+* ``near_goal_share``: the share of control steps the object spends near its goal but
+  not at it (full rotation distance between the success tolerance and ``--near``
+  rad). The per-step reward ``1 / (rot + eps)`` pays well there, so a policy that
+  hovers near the goal instead of closing on it shows a large share;
+  ``near_goal_steps_per_goal`` is the same count per goal reached.
 
     python examples/benchmarks/turning.py RUN [--checkpoint step_000006553600] \\
         [--num-envs 8] [--steps 600] [--sample] [--max-angle 1.0] [--set goal_mode=any]
@@ -56,6 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-angle", type=float, default=None, metavar="RAD",
                         help="draw each yaw goal within RAD of the object's yaw (a frozen "
                         "curriculum level; default: yaw goals at any angle)")
+    parser.add_argument("--near", type=float, default=0.3, metavar="RAD",
+                        help="upper edge of 'near the goal' for near_goal_share (rad)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="task option for this measurement, e.g. goal_mode=any")
     args = parser.parse_args(argv)
@@ -94,7 +101,8 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             min_angle=min(0.2, args.max_angle / 2), promote_at=1.0, window=10**9))
     state, goal = env.reset(args.seed)
     turned = toward = excess = 0.0
-    goals = falls = saturated = outputs = 0
+    goals = falls = saturated = outputs = near = 0
+    tolerance = float(sim_options.task.success_tolerance)
     try:
         for _ in range(args.steps):
             s, g = torch.from_numpy(state), torch.from_numpy(goal)
@@ -111,6 +119,8 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             after = torch.from_numpy(result.info["final_state"])[:, qs]
             error = _twist_z(quat.difference(g, before))
             turn = _twist_z(quat.difference(after, before))
+            rot = quat.rotation_distance(before, g)
+            near += int(((rot > tolerance) & (rot <= args.near)).sum())
             turned += float(turn.abs().sum())
             toward += float((turn * torch.sign(error)).sum())
             goals += int(np.sum(result.info["success"]))
@@ -130,6 +140,8 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         "directedness": toward / turned if turned > 0 else math.nan,
         "mean_saturation": saturated / max(outputs, 1),
         "mean_excess": excess / max(outputs, 1),
+        "near_goal_share": near / (args.num_envs * args.steps),
+        "near_goal_steps_per_goal": near / goals if goals else math.nan,
     }))
     return 0
 

@@ -61,8 +61,9 @@ def merge_datasets(inputs: Sequence[Path], out: Path, overwrite: bool = False,
                                 f"dataset {ds.path}")
             for key in MUST_AGREE:
                 if first.attrs.get(key) != ds.attrs.get(key):
-                    raise UserError(f"merge: {ds.path} has {key}={ds.attrs.get(key)!r} but "
-                                    f"{first.path} has {first.attrs.get(key)!r}")
+                    raise UserError(f"merge: {ds.path} and {first.path} differ in {key}: "
+                                    + differences(ds.attrs.get(key), first.attrs.get(key),
+                                                  key))
         merged_attrs = {k: v for k, v in first.attrs.items() if k not in RECOMPUTED}
         merged_attrs["merged_from"] = [
             {"file": ds.path.name, "sha256": sha256_of(ds.path),
@@ -91,6 +92,24 @@ def merge_datasets(inputs: Sequence[Path], out: Path, overwrite: bool = False,
         for ds in shards:
             ds.close()
     return out
+
+
+def differences(a: Any, b: Any, name: str, most: int = 4) -> str:
+    """``a`` against ``b`` in a few words: for nested dicts only the dotted keys whose
+    values differ (at most ``most`` of them), e.g. ``task.goal_mode 'any' vs
+    'vertical'``."""
+    found: list[str] = []
+
+    def walk(x: Any, y: Any, path: str) -> None:
+        if isinstance(x, dict) and isinstance(y, dict):
+            for k in sorted(set(x) | set(y), key=str):
+                walk(x.get(k), y.get(k), f"{path}.{k}" if path else str(k))
+        elif x != y:
+            found.append(f"{path or name} {x!r} vs {y!r}")
+
+    walk(a, b, "")
+    more = f" (and {len(found) - most} more)" if len(found) > most else ""
+    return "; ".join(found[:most]) + more
 
 
 def _copy_shard(ds: TransitionDataset, shard: int, writer: H5Out, block_rows: int) -> None:

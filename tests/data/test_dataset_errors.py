@@ -94,3 +94,17 @@ def test_merge_keeps_episodes_and_records_shards(good, tmp_path):
         assert m.layout == StateLayout.from_dict(a.attrs["layout"])
     with pytest.raises(UserError, match="exists; pass --force"):
         merge_datasets([good], out)
+
+
+def test_merge_names_only_the_options_that_differ(good, tmp_path):
+    system = LinearSystem.random(TINY_LAYOUT, 2)
+    opts = {"system": "linear", "gain": 0.3, "task": {"goal_mode": "any", "fall": 0.2}}
+    a = write_linear_dataset(tmp_path / "a.h5", system, steps=20,
+                             attrs={"sim_options": opts})
+    b = write_linear_dataset(tmp_path / "b.h5", system, steps=20, seed=1, attrs={
+        "sim_options": {**opts, "task": {"goal_mode": "vertical", "fall": 0.2}}})
+    with pytest.raises(UserError) as info:
+        merge_datasets([a, b], tmp_path / "m.h5")
+    message = str(info.value)
+    assert message.endswith("differ in sim_options: task.goal_mode 'vertical' vs 'any'")
+    assert "gain" not in message and "\n" not in message

@@ -57,6 +57,7 @@ def test_turning_measures_a_shipped_policy():
     assert data["copies"] == 2 and data["max_angle"] == 0.8
     assert data["turn_rate"] > 0 and -1.0 <= data["directedness"] <= 1.0
     assert 0.0 <= data["mean_saturation"] <= 1.0 and data["mean_excess"] >= 0.0
+    assert 0.0 <= data["near_goal_share"] <= 1.0
 
 
 
