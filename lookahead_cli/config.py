@@ -298,13 +298,31 @@ def lay_sim_over(trained: SimulatorChoice | None, user: SimOverride) -> SimOverr
     """The user's simulator settings laid over a trained run's: the one way to do it.
 
     The simulator is the user's when named, else the trained run's (else the default);
-    its options are the trained run's (when it is the same simulator) deep-merged with
-    the user's.
+    its options are the trained run's deep-merged with the user's. On another simulator
+    (sim-to-sim: a policy trained on one backend played on another) only the trained
+    options that the other simulator also declares carry over (the object, the hand, the
+    task...), so the policy meets the task it was trained on; the rest of the physics is
+    the other simulator's defaults.
     """
     default = SimulatorChoice.model_fields["name"].default
     name = user.name or (trained.name if trained is not None else default)
-    base = dict(trained.options) if trained is not None and trained.name == name else {}
+    if trained is None:
+        base: dict[str, Any] = {}
+    elif trained.name == name:
+        base = dict(trained.options)
+    else:
+        base = _declared_by(name, trained.options)
     return SimOverride(name=name, options=deep_merge(base, user.options))
+
+
+def _declared_by(simulator: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The entries of ``options`` that ``simulator``'s options model declares (none when
+    that plugin does not load: resolving it later says why, in one line)."""
+    try:
+        fields = registry.load("simulator", simulator).Options.model_fields
+    except UserError:
+        return {}
+    return {k: copy.deepcopy(v) for k, v in options.items() if k in fields}
 
 
 def dump_yaml(cfg: BaseModel) -> str:

@@ -122,9 +122,17 @@ def test_the_users_simulator_settings_lie_over_the_trained_runs():
     assert same.name == "pybullet"
     assert same.options == {"object": "egg", "physics": {"a": 1, "b": 3}, "density": 2.0}
     assert trained.options["physics"] == {"a": 1, "b": 2}  # the trained run's is untouched
-    # another simulator starts from its own defaults, not the trained run's options
+    # another simulator keeps the trained options it also declares (object, task...),
+    # and its own defaults for the rest of its physics
+    task = {"include_angular_velocity": True, "progress_scale": 20.0}
+    trained = SimulatorChoice(name="pybullet", options={
+        "object": "egg", "rolling_friction": 0.1, "task": task})
     other = lay_sim_over(trained, SimOverride(name="mujoco", options={"density": 2.0}))
-    assert other.name == "mujoco" and other.options == {"density": 2.0}
+    assert other.name == "mujoco"
+    assert other.options == {"object": "egg", "task": task, "density": 2.0}
+    # a simulator that is not installed: nothing carries over (resolving it says why)
+    gone = lay_sim_over(trained, SimOverride(name="no-such-sim"))
+    assert gone.options == {}
     # without a trained run: the default simulator
     alone = lay_sim_over(None, SimOverride(options={"object": "cube"}))
     assert alone.name == SimulatorChoice().name and alone.options == {"object": "cube"}
