@@ -9,6 +9,9 @@
 #       --set sim.options.task.goal_mode=vertical
 #
 # It does not yet reach the paper's goals (see docs/results.md §11 for what it reaches).
+# Its yaw stage reached 3.2 yaw goals per episode only after more training from its
+# weights with 128 copies and 4 minibatches (8,192 samples an update): that run's whole
+# config is examples/training/cube-yaw-large-batch-mujoco/config.yaml (§11, Fourth session).
 sim:
   name: mujoco
   options:
