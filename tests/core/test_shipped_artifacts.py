@@ -69,3 +69,27 @@ def test_shipped_training_runs_can_be_resumed(run):
     assert ckpt.name == "last" and training.checkpoint_step(ckpt) > 1_000_000
     assert (run / "metrics.jsonl").stat().st_size > 0
     read_policy(ckpt, torch.device("cpu"))
+
+
+def test_the_shipped_cube_policy_turns_the_cube_to_yaw_goals():
+    # the behaviour the re-shipped cube policy is for (docs/results.md §11, fourth
+    # session: about 2 yaw goals per episode over 32-64 episodes); 4 episodes of the
+    # deterministic policy on PyBullet should reach several
+    import torch
+
+    from lookahead_cli import checks, registry
+    from lookahead_cli.artifacts import read_run_config
+    from lookahead_cli.config import SimulatorChoice, load_choice
+    from lookahead_cli.evaluation import PolicyController, evaluate
+
+    run = SOURCE_PRETRAINED / "cube-full" / "policy"
+    saved = read_run_config(run)
+    sim = SimulatorChoice.model_validate(saved["sim"])
+    sim.options["task"] = {**sim.options.get("task", {}), "goal_mode": "vertical"}
+    _entry, factory, options = load_choice(sim, "sim")
+    policy = registry.load("policy", saved["policy"]["name"]).load(run / "policy",
+                                                                  torch.device("cpu"))
+    controller = PolicyController(factory.make_task(options), policy, True, "ppo")
+    with checks.make_env(factory, options, 4, 0) as env:
+        episodes = evaluate(env, controller, 4, 0, torch.device("cpu"))
+    assert sum(e.successes for e in episodes) >= 2, [e.successes for e in episodes]
