@@ -66,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="task option for this measurement, e.g. goal_mode=any")
     args = parser.parse_args(argv)
+    if args.near <= 0:
+        parser.error(f"--near must be above 0 rad, got {args.near}")
     torch.set_num_threads(1)
 
     if not (args.run / "config.yaml").is_file():
