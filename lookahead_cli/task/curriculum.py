@@ -154,7 +154,12 @@ class GoalCurriculum:
 
     @property
     def finished(self) -> bool:
-        """Whether the last stage is at its widest (nothing left to widen)."""
+        """Whether nothing is left to change: the last stage is at its widest and the
+        training tolerance (with a schedule) has reached the task's."""
+        return self._widest and self.tolerance is None
+
+    @property
+    def _widest(self) -> bool:
         return (self.stage_index == len(self.options.stages) - 1
                 and self.max_angle >= math.pi)
 
@@ -190,7 +195,9 @@ class GoalCurriculum:
         if self.tolerance is not None:  # tighten toward the task's tolerance
             tighter = self.tolerance * o.tolerance_decay
             self.tolerance = None if tighter <= self.task_tolerance + 1e-9 else tighter
-        if self.max_angle >= math.pi:
+        if self._widest:
+            pass  # only the tolerance had left to tighten
+        elif self.max_angle >= math.pi:
             self.stage_index += 1
             self.max_angle = o.start_angle
         else:

@@ -227,6 +227,24 @@ def test_tolerance_tightens_at_each_promotion_down_to_the_tasks() -> None:
     assert level == cur.level
 
 
+def test_tolerance_tightens_on_the_widest_goals_too() -> None:
+    """A tolerance schedule over the task's own goals (the last stage at pi from the
+    start) still tightens at each promotion, then stops: the stage never runs past the
+    last one."""
+    cur = GoalCurriculum(GoalCurriculumOptions(enabled=True, stages=["any"],
+                                               start_angle=math.pi, window=2,
+                                               promote_at=0.5, start_tolerance=0.4,
+                                               tolerance_decay=0.5),
+                         task_tolerance=0.1)
+    assert not cur.finished
+    assert cur.record(2, 0)
+    assert cur.level.tolerance == pytest.approx(0.2)
+    assert cur.record(2, 0)
+    assert cur.level.tolerance is None and cur.finished
+    assert not cur.record(2, 0)
+    assert (cur.level.stage, cur.level.max_angle) == ("any", math.pi)
+
+
 def test_start_tolerance_must_be_below_start_angle() -> None:
     with pytest.raises(ValueError, match="start_tolerance"):
         GoalCurriculumOptions(start_tolerance=0.5, start_angle=0.4)
