@@ -58,6 +58,8 @@ class LookaheadPlanner(Planner):
         seed: seed of the planner's own random generator.
         exploration_std: Gaussian noise added to the policy's sampled actions in
             imagined trajectories (0: the policy's own distribution, the paper's).
+        std_scale: factor on the spread of the policy's samples about its mean in
+            imagined trajectories (1: the policy's own distribution, the paper's).
 
     Raises:
         ValueError: for sizes out of range or an unknown mode (the plugin validates
@@ -79,6 +81,7 @@ class LookaheadPlanner(Planner):
         device: torch.device,
         seed: int,
         exploration_std: float = 0.0,
+        std_scale: float = 1.0,
     ) -> None:
         if horizon < 1 or trajectories < 1 or not 1 <= elites <= trajectories:
             raise ValueError(
@@ -101,7 +104,7 @@ class LookaheadPlanner(Planner):
         self.rollout = ImaginedRollout(task, policy, dynamics, horizon=self.horizon,
                                        gamma=self.gamma, bootstrap=bootstrap,
                                        autocast=autocast, device=self.device)
-        self._sampling = PolicySampling(self.generator, exploration_std)
+        self._sampling = PolicySampling(self.generator, exploration_std, std_scale)
 
     @torch.no_grad()
     def plan_details(self, state: torch.Tensor, goal: torch.Tensor) -> PlanDetails:

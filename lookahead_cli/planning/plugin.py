@@ -46,6 +46,14 @@ class LookaheadOptions(Options):
         "std shrinks (about 0.2 after 4 M samples), so its N trajectories barely differ; "
         "a planner with a perfect model (the oracle) needs this to find better actions.",
     )
+    std_scale: float = Field(
+        1.0, ge=0.0, description="Factor on the spread of the policy's samples about its "
+        "mean action in the imagined trajectories (for a Gaussian policy: its standard "
+        "deviation times this), applied before exploration_std. 1: the policy's own "
+        "distribution, as in the paper; 0: every trajectory starts with the mean action "
+        "(the planner then adds nothing to the deterministic policy but the choice among "
+        "identical candidates).",
+    )
     autocast: Literal["none", "bf16"] = Field(
         "none", description="bf16: run policy and dynamics networks under bfloat16 "
         "autocast (AMX/AVX512-BF16 on CPU); rewards and returns stay float32.",
@@ -132,5 +140,5 @@ class LookaheadPlannerPlugin(PlannerPlugin):
             horizon=opts.horizon, trajectories=opts.trajectories, elites=opts.elites,
             gamma=resolve_gamma(opts, policy), bootstrap=opts.bootstrap,
             autocast=opts.autocast, device=device, seed=seed,
-            exploration_std=opts.exploration_std,
+            exploration_std=opts.exploration_std, std_scale=opts.std_scale,
         )

@@ -112,21 +112,31 @@ class PolicySampling:
         exploration_std: standard deviation of Gaussian noise added to every sampled
             action before clipping (for a Gaussian policy: its standard deviation widened
             to ``sqrt(std^2 + exploration_std^2)``); 0 samples the policy as it is.
+        std_scale: factor on each sample's distance from the policy's mean, before the
+            noise (for a Gaussian policy: its standard deviation times ``std_scale``);
+            1 samples the policy as it is, 0 gives its mean action.
     """
 
     uses_policy = True
 
-    def __init__(self, generator: torch.Generator, exploration_std: float = 0.0) -> None:
+    def __init__(self, generator: torch.Generator, exploration_std: float = 0.0,
+                 std_scale: float = 1.0) -> None:
         if exploration_std < 0:
             raise ValueError(f"exploration_std must be >= 0, got {exploration_std}")
+        if std_scale < 0:
+            raise ValueError(f"std_scale must be >= 0, got {std_scale}")
         self.generator = generator
         self.exploration_std = float(exploration_std)
+        self.std_scale = float(std_scale)
 
     def actions(self, step: int, dist: torch.distributions.Distribution | None,
                 batch: int, copies: int) -> torch.Tensor:
         if dist is None:
             raise ValueError("policy sampling needs the policy's distribution")
         action = sample_actions(dist, self.generator, copies)
+        if self.std_scale != 1.0:
+            mean = dist.mean.float().repeat_interleave(copies, dim=0)
+            action = mean + self.std_scale * (action - mean)
         if self.exploration_std > 0:
             noise = torch.randn(action.shape, generator=self.generator, device=action.device)
             action = action + self.exploration_std * noise

@@ -175,3 +175,22 @@ def test_no_bootstrap_scores_the_imagined_rewards_alone():
     torch.testing.assert_close(returns["none"],
                                torch.tensor([[-0.25 + 0.5 * -0.25, -0.81 + 0.5 * -0.64]]))
     assert not torch.allclose(returns["none"], returns["after_horizon"])
+
+
+def test_std_scale_narrows_the_samples_about_the_mean_of_each_row():
+    from lookahead_cli.planning.rollout import PolicySampling
+
+    loc = torch.tensor([[0.5, -0.2], [-0.3, 0.1]])
+    dist = torch.distributions.Independent(torch.distributions.Normal(loc, 0.1), 1)
+    plain = PolicySampling(torch.Generator().manual_seed(5)).actions(0, dist, 2, 2000)
+    assert plain.abs().max() < 1.0  # nothing clipped: the comparison below is exact
+    half = PolicySampling(torch.Generator().manual_seed(5), std_scale=0.5).actions(
+        0, dist, 2, 2000)
+    rows = loc.repeat_interleave(2000, dim=0)
+    # the same draws, each moved halfway to its own row's mean
+    assert torch.allclose(half - rows, 0.5 * (plain - rows), atol=1e-6)
+    assert 0.045 < half[:2000].std(dim=0).min().item() < 0.055
+    mean_only = PolicySampling(torch.Generator(), std_scale=0.0).actions(0, dist, 2, 3)
+    assert torch.allclose(mean_only, loc.repeat_interleave(3, dim=0))
+    with pytest.raises(ValueError, match="std_scale"):
+        PolicySampling(torch.Generator(), std_scale=-1.0)
