@@ -71,10 +71,11 @@ def test_shipped_training_runs_can_be_resumed(run):
     read_policy(ckpt, torch.device("cpu"))
 
 
-def test_the_shipped_cube_policy_turns_the_cube_to_yaw_goals():
-    # the behaviour the re-shipped cube policy is for (docs/results.md §11, fourth
-    # session: about 2 yaw goals per episode over 32-64 episodes); 4 episodes of the
-    # deterministic policy on PyBullet should reach several
+@pytest.mark.parametrize(("name", "at_least"), [("cube-full", 2), ("cube-under", 1)])
+def test_the_shipped_cube_policies_turn_the_cube_to_yaw_goals(name, at_least):
+    # the behaviour the re-shipped cube policies are for (docs/results.md §11, fourth
+    # and fifth sessions: about 2 and 1 yaw goals per episode over 32-64 episodes); 4
+    # episodes of the deterministic policy on PyBullet should reach some
     import torch
 
     from lookahead_cli import checks, registry
@@ -82,7 +83,7 @@ def test_the_shipped_cube_policy_turns_the_cube_to_yaw_goals():
     from lookahead_cli.config import SimulatorChoice, load_choice
     from lookahead_cli.evaluation import PolicyController, evaluate
 
-    run = SOURCE_PRETRAINED / "cube-full" / "policy"
+    run = SOURCE_PRETRAINED / name / "policy"
     saved = read_run_config(run)
     sim = SimulatorChoice.model_validate(saved["sim"])
     sim.options["task"] = {**sim.options.get("task", {}), "goal_mode": "vertical"}
@@ -92,4 +93,5 @@ def test_the_shipped_cube_policy_turns_the_cube_to_yaw_goals():
     controller = PolicyController(factory.make_task(options), policy, True, "ppo")
     with checks.make_env(factory, options, 4, 0) as env:
         episodes = evaluate(env, controller, 4, 0, torch.device("cpu"))
-    assert sum(e.successes for e in episodes) >= 2, [e.successes for e in episodes]
+    reached = [e.successes for e in episodes]
+    assert sum(reached) >= at_least, reached

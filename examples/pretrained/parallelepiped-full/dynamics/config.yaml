@@ -1,6 +1,6 @@
 seed: 0
 device: auto
-dataset: runs/parallelepiped-full-ppo/transitions.h5
+dataset: /work/runs/ppcol/transitions.h5
 dynamics:
   name: modular
   options:
@@ -11,7 +11,7 @@ dynamics:
     weight_decay: 0.0
     batch_size: 512
     max_epochs: 25
-    steps_per_epoch: 400
+    steps_per_epoch: 0
     patience: 10
     min_improvement: 0.001
     lr_decay_patience: 4
@@ -19,7 +19,7 @@ dynamics:
     grad_clip: 10.0
     joint_hidden_size: 32
     joint_num_blocks: 2
-    joint_embedding_size: 4
+    joint_embedding_size: 0
     joint_actuator: null
     joint_loss_weight: 0.5
 split:
@@ -38,4 +38,4 @@ plot_steps: 200
 plot_restart_every: 20
 check_simulator: true
 tensorboard: true
-torch_threads: 2
+torch_threads: 1
