@@ -195,13 +195,12 @@ class GoalCurriculum:
         if self.tolerance is not None:  # tighten toward the task's tolerance
             tighter = self.tolerance * o.tolerance_decay
             self.tolerance = None if tighter <= self.task_tolerance + 1e-9 else tighter
-        if self._widest:
-            pass  # only the tolerance had left to tighten
-        elif self.max_angle >= math.pi:
-            self.stage_index += 1
-            self.max_angle = o.start_angle
-        else:
-            self.max_angle = min(math.pi, self.max_angle + o.angle_step)
+        if not self._widest:  # at the widest only the tolerance had left to tighten
+            if self.max_angle >= math.pi:
+                self.stage_index += 1
+                self.max_angle = o.start_angle
+            else:
+                self.max_angle = min(math.pi, self.max_angle + o.angle_step)
         self.promotions += 1
         self._outcomes.clear()
         return True
