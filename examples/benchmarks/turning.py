@@ -18,7 +18,15 @@ the signed yaw error to the goal before the step. Prints one JSON object:
   not at it (full rotation distance between the success tolerance and ``--near``
   rad). The per-step reward ``1 / (rot + eps)`` pays well there, so a policy that
   hovers near the goal instead of closing on it shows a large share;
-  ``near_goal_steps_per_goal`` is the same count per goal reached.
+  ``near_goal_steps_per_goal`` is the same count per goal reached;
+* for goals about any axis (``--set goal_mode=any``), where yaw is only part of the
+  turn: ``closing``, the share of the full rotation-distance change that closed on the
+  goal, ``-sum(d rot) / sum(|d rot|)`` (1: every step closes, 0: undirected);
+  ``tilt_share``, the share of steps the object is tilted more than ``--tilt`` rad off
+  the nearest face-down pose (the angle between its most nearly vertical body axis and
+  the vertical; 99% of uniform goals need such a hold); and ``face_changes_per_window``,
+  how often it settles (within ``--tilt``) on another face than the one it last rested
+  on: rolls over an edge, which half of uniform goals need.
 
     python examples/benchmarks/turning.py RUN [--checkpoint step_000006553600] \\
         [--num-envs 8] [--steps 600] [--sample] [--max-angle 1.0] [--set goal_mode=any]
@@ -49,6 +57,17 @@ def _twist_z(q: torch.Tensor) -> torch.Tensor:
     return quat.wrap_angle(2.0 * torch.atan2(q[..., 2], q[..., 3]))
 
 
+def _face_and_tilt(q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """For orientations ``q`` ``[n, 4]``: the face pointing up (0-5: body axis x, y, z
+    times the sign of its vertical component) and the tilt (rad) off that face-up pose."""
+    axes = torch.eye(3, dtype=q.dtype).expand(q.shape[0], 3, 3)
+    up = quat.rotate(q.unsqueeze(1).expand(-1, 3, -1), axes)[..., 2]  # [n, 3] z of each body axis
+    best = up.abs().argmax(dim=1)
+    vertical = up.gather(1, best.unsqueeze(1)).squeeze(1)
+    face = best * 2 + (vertical < 0).long()
+    return face, torch.acos(vertical.abs().clamp(max=1.0))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path, help="a train-policy run directory")
@@ -63,11 +82,16 @@ def main(argv: list[str] | None = None) -> int:
                         "curriculum level; default: yaw goals at any angle)")
     parser.add_argument("--near", type=float, default=0.3, metavar="RAD",
                         help="upper edge of 'near the goal' for near_goal_share (rad)")
+    parser.add_argument("--tilt", type=float, default=0.3, metavar="RAD",
+                        help="tilt off the nearest face-down pose counted by tilt_share, "
+                        "and within which a face counts as settled (rad)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="task option for this measurement, e.g. goal_mode=any")
     args = parser.parse_args(argv)
     if args.near <= 0:
         parser.error(f"--near must be above 0 rad, got {args.near}")
+    if not 0 < args.tilt < math.pi / 4:
+        parser.error(f"--tilt must be between 0 and pi/4 rad, got {args.tilt}")
     torch.set_num_threads(1)
 
     if not (args.run / "config.yaml").is_file():
@@ -102,8 +126,9 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             enabled=True, stages=["yaw"], start_angle=args.max_angle,
             min_angle=min(0.2, args.max_angle / 2), promote_at=1.0, window=10**9))
     state, goal = env.reset(args.seed)
-    turned = toward = excess = 0.0
-    goals = falls = saturated = outputs = near = 0
+    turned = toward = excess = closed = changed = 0.0
+    goals = falls = saturated = outputs = near = tilted = face_changes = 0
+    settled, _ = _face_and_tilt(torch.from_numpy(state)[:, qs].double())
     tolerance = float(sim_options.task.success_tolerance)
     try:
         for _ in range(args.steps):
@@ -123,11 +148,23 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             turn = _twist_z(quat.difference(after, before))
             rot = quat.rotation_distance(before, g)
             near += int(((rot > tolerance) & (rot <= args.near)).sum())
+            step_rot = quat.rotation_distance(after, g) - rot
+            closed -= float(step_rot.sum())
+            changed += float(step_rot.abs().sum())
+            face, tilt = _face_and_tilt(after.double())
+            tilted += int((tilt > args.tilt).sum())
+            rolled = (tilt <= args.tilt) & (face != settled)
+            face_changes += int(rolled.sum())
+            settled = torch.where(tilt <= args.tilt, face, settled)
             turned += float(turn.abs().sum())
             toward += float((turn * torch.sign(error)).sum())
             goals += int(np.sum(result.info["success"]))
             falls += int(np.sum(result.terminated))
             state, goal = result.state, result.goal
+            ended = torch.from_numpy(result.terminated | result.truncated)
+            if bool(ended.any()):  # a new episode rests on its own face
+                fresh, _ = _face_and_tilt(torch.from_numpy(state)[:, qs].double())
+                settled = torch.where(ended, fresh, settled)
     finally:
         env.close()
     windows = args.num_envs * args.steps / 600.0
@@ -144,6 +181,9 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         "mean_excess": excess / max(outputs, 1),
         "near_goal_share": near / (args.num_envs * args.steps),
         "near_goal_steps_per_goal": near / goals if goals else math.nan,
+        "closing": closed / changed if changed > 0 else math.nan,
+        "tilt_share": tilted / (args.num_envs * args.steps),
+        "face_changes_per_window": face_changes / windows,
     }))
     return 0
 

@@ -6,8 +6,9 @@ that starts from random goals rarely sees the bonus. A curriculum draws each goa
 angular distance of at most ``max_angle`` from the object's orientation at the moment the
 goal is drawn, and widens ``max_angle`` as the share of goals reached rises. Stages change
 the family of rotations: ``yaw`` (about the world's vertical axis: the object stays on
-the face it rests on), ``face_down`` (a roll onto a neighbouring face, then a yaw), and
-``any`` (a rotation about a uniformly drawn axis; at ``max_angle = pi`` this is the
+the face it rests on), ``tilt`` (about a horizontal axis of uniform heading: pitch and
+roll alone, the part of a 3-D turn a yaw policy lacks), ``face_down`` (a roll onto a
+neighbouring face, then a yaw), and ``any`` (a rotation about a uniformly drawn axis; at ``max_angle = pi`` this is the
 paper's uniform goal on SO(3)).
 
 The curriculum's bookkeeping (:class:`GoalCurriculum`) is plain Python, fed with the
@@ -29,7 +30,7 @@ from pydantic import Field, model_validator
 from ..config import Options
 from . import quat
 
-Stage = Literal["yaw", "face_down", "any"]
+Stage = Literal["yaw", "tilt", "face_down", "any"]
 
 
 class GoalCurriculumOptions(Options):
@@ -40,7 +41,8 @@ class GoalCurriculumOptions(Options):
     )
     stages: list[Stage] = Field(
         ["yaw", "face_down", "any"], min_length=1,
-        description="Goal families in order: 'yaw' (about the vertical axis), 'face_down' "
+        description="Goal families in order: 'yaw' (about the vertical axis), 'tilt' "
+        "(about a horizontal axis of uniform heading), 'face_down' "
         "(a quarter turn onto a neighbouring face, then a yaw), 'any' (about a uniform "
         "axis; uniform on SO(3) once max_angle reaches pi).",
     )
@@ -266,6 +268,7 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
 
     ``yaw``: ``rot_z(d) * current`` with ``min_angle <= |d| <= max_angle`` (``d > 0``
     with ``yaw_direction: positive``);
+    ``tilt``: ``rot_u(d) * current`` about a horizontal axis ``u`` of uniform heading;
     ``face_down``: a quarter turn about one of the object's two most nearly horizontal
     body axes (rolling a resting box onto a neighbouring face), then a yaw with
     ``|d| <= max_angle``;
@@ -276,6 +279,11 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
     z = torch.tensor(_Z, dtype=torch.float64)
     if level.stage == "yaw":
         rot = _about(z, _signed_band(level, generator, level.yaw_direction == "positive"))
+    elif level.stage == "tilt":
+        heading = 2.0 * math.pi * torch.rand(1, generator=generator, dtype=torch.float64)
+        axis = torch.cat([torch.cos(heading), torch.sin(heading),
+                          torch.zeros(1, dtype=torch.float64)])
+        rot = _about(axis, _signed_band(level, generator))
     elif level.stage == "face_down":
         u = torch.rand(3, generator=generator, dtype=torch.float64)
         # roll over an edge: a quarter turn about one of the two most nearly horizontal

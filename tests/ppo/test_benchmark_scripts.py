@@ -58,6 +58,29 @@ def test_turning_measures_a_shipped_policy():
     assert data["turn_rate"] > 0 and -1.0 <= data["directedness"] <= 1.0
     assert 0.0 <= data["mean_saturation"] <= 1.0 and data["mean_excess"] >= 0.0
     assert 0.0 <= data["near_goal_share"] <= 1.0
+    assert -1.0 <= data["closing"] <= 1.0 and 0.0 <= data["tilt_share"] <= 1.0
+    assert data["face_changes_per_window"] >= 0.0
+
+
+def test_turning_tells_the_face_up_and_the_tilt_off_it():
+    import importlib.util
+    import math
+
+    import torch
+
+    from lookahead_cli.task import quat
+
+    spec = importlib.util.spec_from_file_location("turning", SCRIPTS / "turning.py")
+    turning = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(turning)
+    x = torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64).expand(4, 3)
+    angles = torch.tensor([0.0, 0.2, math.pi / 2, math.pi], dtype=torch.float64)
+    face, tilt = turning._face_and_tilt(quat.from_axis_angle(x, angles))
+    # resting (body z up), tilted 0.2 about x on the same face, rolled a quarter turn
+    # (body y up), upside down (body z down)
+    assert face.tolist() == [4, 4, 2, 5]
+    assert torch.allclose(tilt, torch.tensor([0.0, 0.2, 0.0, 0.0], dtype=torch.float64),
+                          atol=1e-6)
 
 
 

@@ -86,7 +86,7 @@ def test_min_angle_must_be_below_start_angle() -> None:
         GoalCurriculumOptions(min_angle=0.5, start_angle=0.4)
 
 
-@pytest.mark.parametrize("stage", ["yaw", "any"])
+@pytest.mark.parametrize("stage", ["yaw", "tilt", "any"])
 def test_goals_lie_in_the_band_around_the_current_orientation(stage: str) -> None:
     gen = torch.Generator().manual_seed(3)
     level = GoalLevel(stage, 0.7, 0.2)  # type: ignore[arg-type]
@@ -107,6 +107,18 @@ def test_yaw_goals_keep_the_vertical_axis_of_the_object() -> None:
     body_up_cur = quat.rotate(quat.conjugate(current), up)
     body_up_goal = quat.rotate(quat.conjugate(goals), up)
     assert torch.allclose(body_up_cur, body_up_goal, atol=1e-5)
+
+
+def test_tilt_goals_turn_about_a_horizontal_axis_of_any_heading() -> None:
+    gen = torch.Generator().manual_seed(5)
+    current = quat.random_uniform(200, gen)
+    goals = torch.stack([sample_goal_near(q, GoalLevel("tilt", 1.0, 0.2), gen)
+                         for q in current])
+    turn = quat.difference(goals, current)  # goal = turn * current, in the world frame
+    axis = turn[:, :3] / turn[:, :3].norm(dim=1, keepdim=True)
+    assert float(axis[:, 2].abs().max()) < 1e-4  # no part about the vertical
+    heading = torch.atan2(axis[:, 1], axis[:, 0])
+    assert float(heading.max() - heading.min()) > 5.0  # every heading is drawn
 
 
 def test_positive_yaw_goals_lie_counter_clockwise_of_the_object() -> None:
