@@ -7,7 +7,8 @@ angular distance of at most ``max_angle`` from the object's orientation at the m
 goal is drawn, and widens ``max_angle`` as the share of goals reached rises. Stages change
 the family of rotations: ``yaw`` (about the world's vertical axis: the object stays on
 the face it rests on), ``tilt`` (about a horizontal axis of uniform heading: pitch and
-roll alone, the part of a 3-D turn a yaw policy lacks), ``face_down`` (a roll onto a
+roll alone, the part of a 3-D turn a yaw policy lacks), ``yaw_tilt`` (a yaw at any angle
+plus a tilt that widens: it starts from the goals a yaw policy reaches), ``face_down`` (a roll onto a
 neighbouring face, then a yaw), and ``any`` (a rotation about a uniformly drawn axis; at ``max_angle = pi`` this is the
 paper's uniform goal on SO(3)).
 
@@ -30,7 +31,7 @@ from pydantic import Field, model_validator
 from ..config import Options
 from . import quat
 
-Stage = Literal["yaw", "tilt", "face_down", "any"]
+Stage = Literal["yaw", "tilt", "yaw_tilt", "face_down", "any"]
 
 
 class GoalCurriculumOptions(Options):
@@ -42,7 +43,8 @@ class GoalCurriculumOptions(Options):
     stages: list[Stage] = Field(
         ["yaw", "face_down", "any"], min_length=1,
         description="Goal families in order: 'yaw' (about the vertical axis), 'tilt' "
-        "(about a horizontal axis of uniform heading), 'face_down' "
+        "(about a horizontal axis of uniform heading), 'yaw_tilt' (a yaw at any angle, "
+        "then a tilt of up to max_angle about a horizontal axis), 'face_down' "
         "(a quarter turn onto a neighbouring face, then a yaw), 'any' (about a uniform "
         "axis; uniform on SO(3) once max_angle reaches pi).",
     )
@@ -251,6 +253,13 @@ def _about(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
     return quat.from_axis_angle(axis.reshape(1, 3), angle.reshape(1))[0]
 
 
+def _horizontal_axis(generator: torch.Generator | None) -> torch.Tensor:
+    """A unit axis in the horizontal plane, of uniform heading (float64)."""
+    heading = 2.0 * math.pi * torch.rand(1, generator=generator, dtype=torch.float64)
+    return torch.cat([torch.cos(heading), torch.sin(heading),
+                      torch.zeros(1, dtype=torch.float64)])
+
+
 def _signed_band(level: GoalLevel, generator: torch.Generator | None,
                  positive: bool = False) -> torch.Tensor:
     """An angle with ``min_angle <= |angle| <= max_angle``, uniform in magnitude, of a
@@ -269,6 +278,8 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
     ``yaw``: ``rot_z(d) * current`` with ``min_angle <= |d| <= max_angle`` (``d > 0``
     with ``yaw_direction: positive``);
     ``tilt``: ``rot_u(d) * current`` about a horizontal axis ``u`` of uniform heading;
+    ``yaw_tilt``: ``rot_u(t) * rot_z(d) * current`` with ``|d| <= pi`` and
+    ``0 <= t <= max_angle`` about a horizontal axis ``u`` of uniform heading;
     ``face_down``: a quarter turn about one of the object's two most nearly horizontal
     body axes (rolling a resting box onto a neighbouring face), then a yaw with
     ``|d| <= max_angle``;
@@ -280,10 +291,12 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
     if level.stage == "yaw":
         rot = _about(z, _signed_band(level, generator, level.yaw_direction == "positive"))
     elif level.stage == "tilt":
-        heading = 2.0 * math.pi * torch.rand(1, generator=generator, dtype=torch.float64)
-        axis = torch.cat([torch.cos(heading), torch.sin(heading),
-                          torch.zeros(1, dtype=torch.float64)])
-        rot = _about(axis, _signed_band(level, generator))
+        rot = _about(_horizontal_axis(generator), _signed_band(level, generator))
+    elif level.stage == "yaw_tilt":
+        u = torch.rand(2, generator=generator, dtype=torch.float64)
+        yaw = _about(z, (2.0 * u[0] - 1.0) * math.pi)
+        tilt = _about(_horizontal_axis(generator), u[1] * min(level.max_angle, math.pi))
+        rot = quat.multiply(tilt, yaw)
     elif level.stage == "face_down":
         u = torch.rand(3, generator=generator, dtype=torch.float64)
         # roll over an edge: a quarter turn about one of the two most nearly horizontal

@@ -121,6 +121,21 @@ def test_tilt_goals_turn_about_a_horizontal_axis_of_any_heading() -> None:
     assert float(heading.max() - heading.min()) > 5.0  # every heading is drawn
 
 
+def test_yaw_tilt_goals_yaw_freely_and_tilt_at_most_max_angle() -> None:
+    gen = torch.Generator().manual_seed(6)
+    current = quat.random_uniform(300, gen)
+    goals = torch.stack([sample_goal_near(q, GoalLevel("yaw_tilt", 0.5, 0.2), gen)
+                         for q in current])
+    up = torch.tensor([[0.0, 0.0, 1.0]]).expand(300, 3)
+    # the tilt: how far the body axis that points up now points off the vertical at the goal
+    body_up = quat.rotate(quat.conjugate(current), up)
+    goal_up = quat.rotate(goals, body_up)
+    tilt = torch.acos(goal_up[:, 2].clamp(-1.0, 1.0))
+    assert float(tilt.max()) <= 0.5 + 1e-4 and float(tilt.max()) > 0.4
+    d = quat.rotation_distance(current, goals)
+    assert float(d.max()) > 2.5  # yaws at any angle, unlike the tilt's band
+
+
 def test_positive_yaw_goals_lie_counter_clockwise_of_the_object() -> None:
     gen = torch.Generator().manual_seed(5)
     current = quat.random_uniform(200, gen)
