@@ -8,9 +8,9 @@ goal is drawn, and widens ``max_angle`` as the share of goals reached rises. Sta
 the family of rotations: ``yaw`` (about the world's vertical axis: the object stays on
 the face it rests on), ``tilt`` (about a horizontal axis of uniform heading: pitch and
 roll alone, the part of a 3-D turn a yaw policy lacks), ``yaw_tilt`` (a yaw at any angle
-plus a tilt that widens: it starts from the goals a yaw policy reaches), ``face_down`` (a roll onto a
-neighbouring face, then a yaw), and ``any`` (a rotation about a uniformly drawn axis; at ``max_angle = pi`` this is the
-paper's uniform goal on SO(3)).
+plus a tilt that widens: it starts from the goals a yaw policy reaches), ``face_down``
+(a roll onto a neighbouring face, then a yaw), and ``any`` (a rotation about a uniformly
+drawn axis; at ``max_angle = pi`` this is the paper's uniform goal on SO(3)).
 
 The curriculum's bookkeeping (:class:`GoalCurriculum`) is plain Python, fed with the
 outcome of every goal a vector environment saw (reached, or abandoned when its episode
