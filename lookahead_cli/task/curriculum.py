@@ -50,7 +50,8 @@ class GoalCurriculumOptions(Options):
     )
     start_angle: float = Field(
         0.4, gt=0, le=math.pi, description="Largest goal distance (rad) at the start of "
-        "each stage (the yaw or extra rotation beyond a face_down quarter turn).",
+        "each stage (the yaw or extra rotation beyond a face_down quarter turn; for "
+        "yaw_tilt the largest tilt, its yaw being any).",
     )
     angle_step: float = Field(
         0.2, gt=0, description="How much (rad) max_angle widens at each promotion."
