@@ -166,7 +166,8 @@ class LocalExecutor(Executor):
         ``ProcessPoolExecutor.shutdown`` never stops a running task, and the workers
         ignore SIGINT, so on ``cancel`` (a second Ctrl-C, or an error) each worker is
         terminated: otherwise the interpreter would wait at exit for cells that were
-        abandoned. Their cells keep no record and run again on resume.
+        abandoned; a worker still alive 5 s after SIGTERM is killed. Their cells keep
+        no record and run again on resume.
         """
         if self._pool is None:
             return
@@ -178,6 +179,10 @@ class LocalExecutor(Executor):
                 proc.terminate()
         for proc in workers:
             proc.join(timeout=5)
+        for proc in workers:  # one that outlived SIGTERM (CI saw it once): SIGKILL
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=2)
 
     def describe(self) -> dict[str, Any]:
         return {"executor": self.name, "workers": self.slots, "threads_per_worker": self.threads}
