@@ -60,6 +60,8 @@ class LookaheadPlanner(Planner):
             imagined trajectories (0: the policy's own distribution, the paper's).
         std_scale: factor on the spread of the policy's samples about its mean in
             imagined trajectories (1: the policy's own distribution, the paper's).
+        mean_candidate: whether one trajectory per state follows the policy's mean
+            action throughout (the deterministic policy's own choice as a candidate).
 
     Raises:
         ValueError: for sizes out of range or an unknown mode (the plugin validates
@@ -82,6 +84,7 @@ class LookaheadPlanner(Planner):
         seed: int,
         exploration_std: float = 0.0,
         std_scale: float = 1.0,
+        mean_candidate: bool = False,
     ) -> None:
         if horizon < 1 or trajectories < 1 or not 1 <= elites <= trajectories:
             raise ValueError(
@@ -104,7 +107,8 @@ class LookaheadPlanner(Planner):
         self.rollout = ImaginedRollout(task, policy, dynamics, horizon=self.horizon,
                                        gamma=self.gamma, bootstrap=bootstrap,
                                        autocast=autocast, device=self.device)
-        self._sampling = PolicySampling(self.generator, exploration_std, std_scale)
+        self._sampling = PolicySampling(self.generator, exploration_std, std_scale,
+                                        mean_candidate)
 
     @torch.no_grad()
     def plan_details(self, state: torch.Tensor, goal: torch.Tensor) -> PlanDetails:

@@ -54,6 +54,12 @@ class LookaheadOptions(Options):
         "(the planner then adds nothing to the deterministic policy but the choice among "
         "identical candidates).",
     )
+    mean_candidate: bool = Field(
+        False, description="Make trajectory 0 of every state follow the policy's mean "
+        "action at every imagined step (no sample, no noise), so that the deterministic "
+        "policy's own choice is always among the N candidates (false: all N sampled, as in "
+        "the paper). The executed action is still the mean of the E best first actions.",
+    )
     autocast: Literal["none", "bf16"] = Field(
         "none", description="bf16: run policy and dynamics networks under bfloat16 "
         "autocast (AMX/AVX512-BF16 on CPU); rewards and returns stay float32.",
@@ -141,4 +147,5 @@ class LookaheadPlannerPlugin(PlannerPlugin):
             gamma=resolve_gamma(opts, policy), bootstrap=opts.bootstrap,
             autocast=opts.autocast, device=device, seed=seed,
             exploration_std=opts.exploration_std, std_scale=opts.std_scale,
+            mean_candidate=opts.mean_candidate,
         )

@@ -115,12 +115,15 @@ class PolicySampling:
         std_scale: factor on each sample's distance from the policy's mean, before the
             noise (for a Gaussian policy: its standard deviation times ``std_scale``);
             1 samples the policy as it is, 0 gives its mean action.
+        mean_candidate: whether trajectory 0 of every real state takes the policy's mean
+            action at every step (no sample, no noise): the deterministic policy's own
+            trajectory is then always one of the candidates.
     """
 
     uses_policy = True
 
     def __init__(self, generator: torch.Generator, exploration_std: float = 0.0,
-                 std_scale: float = 1.0) -> None:
+                 std_scale: float = 1.0, mean_candidate: bool = False) -> None:
         if exploration_std < 0:
             raise ValueError(f"exploration_std must be >= 0, got {exploration_std}")
         if std_scale < 0:
@@ -128,6 +131,7 @@ class PolicySampling:
         self.generator = generator
         self.exploration_std = float(exploration_std)
         self.std_scale = float(std_scale)
+        self.mean_candidate = bool(mean_candidate)
 
     def actions(self, step: int, dist: torch.distributions.Distribution | None,
                 batch: int, copies: int) -> torch.Tensor:
@@ -140,6 +144,12 @@ class PolicySampling:
         if self.exploration_std > 0:
             noise = torch.randn(action.shape, generator=self.generator, device=action.device)
             action = action + self.exploration_std * noise
+        if self.mean_candidate:
+            # row b * N of every step is trajectory 0 of state b: at step 0 the dist has
+            # one row per state, later one per trajectory (every N-th is trajectory 0)
+            n = copies if step == 0 else action.shape[0] // batch
+            mean = dist.mean.float()
+            action.view(batch, n, -1)[:, 0] = mean if step == 0 else mean.view(batch, n, -1)[:, 0]
         return action.clamp_(-1.0, 1.0)
 
 

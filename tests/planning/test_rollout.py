@@ -194,3 +194,33 @@ def test_std_scale_narrows_the_samples_about_the_mean_of_each_row():
     assert torch.allclose(mean_only, loc.repeat_interleave(3, dim=0))
     with pytest.raises(ValueError, match="std_scale"):
         PolicySampling(torch.Generator(), std_scale=-1.0)
+
+
+def test_mean_candidate_makes_trajectory_zero_of_each_state_the_policy_mean():
+    from lookahead_cli.planning.rollout import PolicySampling
+
+    loc = torch.tensor([[0.5, -0.2], [-0.3, 0.1]])
+    dist = torch.distributions.Independent(torch.distributions.Normal(loc, 0.1), 1)
+    sampling = PolicySampling(torch.Generator().manual_seed(2), exploration_std=0.3,
+                              mean_candidate=True)
+    first = sampling.actions(0, dist, 2, 4).view(2, 4, 2)
+    assert torch.equal(first[:, 0], loc)  # no sample, no noise on trajectory 0
+    assert not torch.allclose(first[:, 1], loc, atol=1e-3)  # the others are sampled
+    # a later step: one distribution row per trajectory, trajectory 0 every 4th row
+    later_loc = torch.arange(16.0).view(8, 2) / 20.0
+    later = torch.distributions.Independent(torch.distributions.Normal(later_loc, 0.1), 1)
+    step1 = sampling.actions(1, later, 2, 1).view(2, 4, 2)
+    assert torch.equal(step1[:, 0], later_loc.view(2, 4, 2)[:, 0])
+    assert not torch.allclose(step1[:, 1], later_loc.view(2, 4, 2)[:, 1], atol=1e-3)
+
+
+def test_the_planner_passes_mean_candidate_to_its_sampling():
+    task, policy, dynamics = PointTask(), GaussianPolicy(std=0.5), PointDynamics()
+    state, goal = inputs()
+    planner = LookaheadPlanner(task, policy, dynamics, horizon=2, trajectories=16,
+                               elites=1, gamma=0.99, bootstrap="none", autocast="none",
+                               device=torch.device("cpu"), seed=0, mean_candidate=True)
+    details = planner.plan_details(state, goal)
+    mean = policy.distribution_and_value(task.observe(state, goal))[0].mean
+    torch.testing.assert_close(details.first_actions[:, 0], mean.clamp(-1, 1))
+    assert details.first_actions[:, 1:].std(dim=1).min() > 0.1  # the rest sampled
