@@ -9,8 +9,11 @@ the family of rotations: ``yaw`` (about the world's vertical axis: the object st
 the face it rests on), ``tilt`` (about a horizontal axis of uniform heading: pitch and
 roll alone, the part of a 3-D turn a yaw policy lacks), ``yaw_tilt`` (a yaw at any angle
 plus a tilt that widens: it starts from the goals a yaw policy reaches), ``face_down``
-(a roll onto a neighbouring face, then a yaw), and ``any`` (a rotation about a uniformly
-drawn axis; at ``max_angle = pi`` this is the paper's uniform goal on SO(3)).
+(a roll onto a neighbouring face, then a yaw), ``roll`` (``tilt``'s goals, scored
+ignoring any turn about the vertical axis: the task's ``goal_metric: tilt``, so that
+rolling the object over, the skill 3-D goals need, is learned without the yaw's
+precision), and ``any`` (a rotation about a uniformly drawn axis; at ``max_angle = pi``
+this is the paper's uniform goal on SO(3)).
 
 The curriculum's bookkeeping (:class:`GoalCurriculum`) is plain Python, fed with the
 outcome of every goal a vector environment saw (reached, or abandoned when its episode
@@ -31,7 +34,7 @@ from pydantic import Field, model_validator
 from ..config import Options
 from . import quat
 
-Stage = Literal["yaw", "tilt", "yaw_tilt", "face_down", "any"]
+Stage = Literal["yaw", "tilt", "yaw_tilt", "face_down", "roll", "any"]
 
 
 class GoalCurriculumOptions(Options):
@@ -45,7 +48,8 @@ class GoalCurriculumOptions(Options):
         description="Goal families in order: 'yaw' (about the vertical axis), 'tilt' "
         "(about a horizontal axis of uniform heading), 'yaw_tilt' (a yaw at any angle, "
         "then a tilt of up to max_angle about a horizontal axis), 'face_down' "
-        "(a quarter turn onto a neighbouring face, then a yaw), 'any' (about a uniform "
+        "(a quarter turn onto a neighbouring face, then a yaw), 'roll' (tilt's goals, "
+        "scored ignoring any turn about the vertical axis), 'any' (about a uniform "
         "axis; uniform on SO(3) once max_angle reaches pi).",
     )
     start_angle: float = Field(
@@ -118,6 +122,12 @@ class GoalLevel:
     tolerance: float | None = None
     #: yaw-stage goals: on either side (``"both"``) or counter-clockwise (``"positive"``)
     yaw_direction: str = "both"
+
+    @property
+    def goal_metric(self) -> Literal["tilt"] | None:
+        """The task ``goal_metric`` this level is scored with: ``tilt`` for ``roll``,
+        ``None`` (the task's own) for every other stage."""
+        return "tilt" if self.stage == "roll" else None
 
     def to_json(self) -> dict[str, Any]:
         return {"stage": self.stage, "max_angle": self.max_angle, "min_angle": self.min_angle,
@@ -278,7 +288,8 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
 
     ``yaw``: ``rot_z(d) * current`` with ``min_angle <= |d| <= max_angle`` (``d > 0``
     with ``yaw_direction: positive``);
-    ``tilt``: ``rot_u(d) * current`` about a horizontal axis ``u`` of uniform heading;
+    ``tilt`` and ``roll``: ``rot_u(d) * current`` about a horizontal axis ``u`` of uniform
+    heading;
     ``yaw_tilt``: ``rot_u(t) * rot_z(d) * current`` with ``|d| <= pi`` and
     ``0 <= t <= max_angle`` about a horizontal axis ``u`` of uniform heading;
     ``face_down``: a quarter turn about one of the object's two most nearly horizontal
@@ -291,7 +302,7 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
     z = torch.tensor(_Z, dtype=torch.float64)
     if level.stage == "yaw":
         rot = _about(z, _signed_band(level, generator, level.yaw_direction == "positive"))
-    elif level.stage == "tilt":
+    elif level.stage in ("tilt", "roll"):
         rot = _about(_horizontal_axis(generator), _signed_band(level, generator))
     elif level.stage == "yaw_tilt":
         u = torch.rand(2, generator=generator, dtype=torch.float64)

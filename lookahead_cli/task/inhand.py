@@ -91,6 +91,13 @@ class InHandTaskOptions(Options):
         "fallen. IsaacGymEnvs uses 0.24 for the Shadow hand (palm + middle finger ~0.19 m); "
         "scaled by the RH8D's ~0.16 m: 0.24 * 0.16 / 0.19 = 0.20.",
     )
+    goal_metric: Literal["rotation", "tilt"] = Field(
+        "rotation", description="How far the object is from its goal, for the rotation "
+        "term, the progress term and success: 'rotation', the angle of the rotation "
+        "between them (paper); 'tilt', the same ignoring any turn about the vertical axis "
+        "(the angle between the directions that point down in each), which a curriculum's "
+        "'roll' stage trains with.",
+    )
     goal_mode: Literal["any", "vertical"] = Field(
         "any", description="'any': uniform random goal orientations (paper); 'vertical': "
         "yaw-only goals (easier): each goal is the object's orientation when it is drawn, "
@@ -281,8 +288,14 @@ class InHandTask(Task):
         return torch.linalg.vector_norm(state[..., self._pos] - spawn, dim=-1)
 
     def rotation_distance(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        """Angle (rad) between the object's orientation and the goal ``[B]``."""
-        return quat.rotation_distance(state[..., self._quat], goal)
+        """Angle (rad) between the object's orientation and the goal ``[B]``, under
+        ``goal_metric`` (``tilt``: ignoring any turn about the vertical axis)."""
+        return self._metric(state[..., self._quat], goal)
+
+    def _metric(self, orientation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        if self.options.goal_metric == "tilt":
+            return quat.tilt_distance(orientation, goal)
+        return quat.rotation_distance(orientation, goal)
 
     # ------------------------------------------------------------------ contract
 
@@ -397,7 +410,7 @@ class InHandTask(Task):
                 goal = self.sample_orientations(1, generator)[0]
             else:
                 goal = sample_goal_near(cur[0], level, generator)
-            if float(quat.rotation_distance(cur, goal.reshape(1, 4))[0]) > tol:
+            if float(self._metric(cur, goal.reshape(1, 4))[0]) > tol:
                 break
         return goal
 

@@ -139,6 +139,19 @@ def rotation_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return torch.asin(torch.linalg.vector_norm(xyz, dim=-1).clamp(max=1.0)) * 2.0
 
 
+def tilt_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Angle in radians, ``[0, pi]``, between the directions that point down in the
+    bodies of ``a`` and ``b``: their rotation distance ignoring any turn about the
+    world's vertical axis (0 exactly when ``a = rot_z(d) * b`` for some ``d``).
+    """
+    down = torch.zeros((*a.shape[:-1], 3), dtype=a.dtype, device=a.device)
+    down[..., 2] = -1.0
+    da = rotate(conjugate(a), down)
+    db = rotate(conjugate(b.expand_as(a)), down)
+    sin = torch.linalg.vector_norm(torch.linalg.cross(da, db, dim=-1), dim=-1)
+    return torch.atan2(sin, torch.linalg.vecdot(da, db))
+
+
 def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
     """Angles wrapped into ``(-pi, pi]``."""
     wrapped = torch.remainder(angle + math.pi, 2.0 * math.pi) - math.pi

@@ -132,12 +132,17 @@ class EnvBatch:
         """Draw later goals near the object under a curriculum ``level`` (``None``: the
         task's ``goal_mode``)."""
         self.goal_level = level
-        tol = None if level is None else level.tolerance
-        if tol is None:
+        # a level may score goals otherwise than the task: a looser training tolerance,
+        # or (the roll stage) the tilt metric; rewards and goal draws then use a copy
+        update: dict[str, object] = {}
+        if level is not None and level.tolerance is not None:
+            update["success_tolerance"] = level.tolerance
+        if level is not None and level.goal_metric is not None:
+            update["goal_metric"] = level.goal_metric
+        if not update or self.task.options.model_dump(include=set(update)) == update:
             self._scored = self.task
-        elif tol != self._scored.options.success_tolerance:
-            # a training tolerance looser than the task's: rewards and goal draws use it
-            task = self.options.task.model_copy(update={"success_tolerance": tol})
+        elif self._scored.options.model_dump(include=set(update)) != update:
+            task = self.options.task.model_copy(update=update)
             self._scored = build_task(self.options.model_copy(update={"task": task}))
 
     def _new_goal(self, i: int) -> None:

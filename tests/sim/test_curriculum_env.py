@@ -143,3 +143,25 @@ def test_a_training_tolerance_must_be_looser_than_the_tasks() -> None:
     with pytest.raises(UserError, match="start_tolerance"):
         env.set_curriculum(GoalCurriculumOptions(enabled=True, start_tolerance=0.05))
     env.close()
+
+
+def test_a_roll_level_scores_goals_without_the_yaw() -> None:
+    """A goal 0.5 rad of yaw from the resting object: under a roll level (the tilt metric)
+    it is reached at once, under a tilt level (the full rotation) it is not."""
+    from lookahead_cli.task.curriculum import GoalLevel
+    from tests.fakes.hands import make_hand_batch
+
+    def step_yawed_goal(level):
+        batch = make_hand_batch("pybullet", task={"spawn_mode": "resting"})
+        batch.set_goal_level(level)
+        batch.reset(0)
+        q = torch.from_numpy(batch.state[:, batch.quat].copy())
+        turn = quat.from_axis_angle(torch.tensor([[0.0, 0.0, 1.0]]), torch.tensor([0.5]))
+        batch.goal[:] = quat.multiply(turn, q).numpy()
+        out = batch.step(batch.state[:, batch.prev].copy())
+        batch.close()
+        return out
+
+    roll = step_yawed_goal(GoalLevel("roll", 0.6, 0.2))
+    tilt = step_yawed_goal(GoalLevel("tilt", 0.6, 0.2))
+    assert bool(roll["success"][0]) and not bool(tilt["success"][0])

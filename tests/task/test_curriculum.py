@@ -292,3 +292,27 @@ def test_vertical_goals_keep_the_face_the_object_rests_on() -> None:
         torch.testing.assert_close(world, down.expand(50, 3), atol=1e-5, rtol=0)
         angles = quat.rotation_distance(current.expand(50, 4), goals)
         assert float(angles.max()) > 2.0
+
+
+def test_roll_goals_are_tilt_goals_scored_without_the_yaw() -> None:
+    a, b = torch.Generator().manual_seed(12), torch.Generator().manual_seed(12)
+    current = quat.random_uniform(1, torch.Generator().manual_seed(1))[0]
+    for _ in range(10):  # the same draws as tilt
+        assert torch.equal(sample_goal_near(current, GoalLevel("roll", 1.0, 0.2), a),
+                           sample_goal_near(current, GoalLevel("tilt", 1.0, 0.2), b))
+    assert GoalLevel("roll", 1.0, 0.2).goal_metric == "tilt"
+    assert GoalLevel("tilt", 1.0, 0.2).goal_metric is None  # the task's own
+
+
+def test_the_tilt_metric_scores_a_yawed_object_as_at_its_goal() -> None:
+    full, tilt = _task(), _task(goal_metric="tilt")
+    layout = full.layout
+    state = torch.zeros(1, layout.size)
+    state[0, layout.slice("object_quat")] = quat.from_axis_angle(
+        torch.tensor([[0.0, 0.0, 1.0]]), torch.tensor([1.2]))[0]  # yawed 1.2 rad off
+    goal = torch.tensor([[0.0, 0.0, 0.0, 1.0]])
+    assert bool(tilt.success(state, goal)[0]) and not bool(full.success(state, goal)[0])
+    action = torch.zeros(1, full.action_size)
+    gap = float(tilt.reward(state, action, state, goal) - full.reward(state, action, state, goal))
+    # 1/(0 + 0.1) + the 250 bonus against 1/(1.2 + 0.1)
+    assert gap == pytest.approx(10.0 + 250.0 - 1.0 / 1.3, abs=1e-3)

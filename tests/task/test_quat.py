@@ -121,3 +121,23 @@ def test_random_uniform_is_unit_seeded_and_uniform() -> None:
     # Rotated unit vector is uniform on the sphere: mean ~ 0.
     v = quat.rotate(q1, torch.tensor([0.0, 0.0, 1.0]).expand(20000, 3))
     assert float(v.mean(dim=0).abs().max()) < 0.03
+
+
+def test_tilt_distance_ignores_turns_about_the_vertical_and_measures_the_rest() -> None:
+    gen = torch.Generator().manual_seed(11)
+    q = quat.random_uniform(64, gen)
+    z = torch.tensor([[0.0, 0.0, 1.0]]).expand(64, 3)
+    yawed = quat.multiply(quat.from_axis_angle(z, torch.rand(64, generator=gen) * 6.0), q)
+    assert float(quat.tilt_distance(yawed, q).max()) < 1e-3  # a world yaw costs nothing
+    assert float(quat.rotation_distance(yawed, q).max()) > 1.0  # the full metric sees it
+    # a turn about a world horizontal axis by d tilts the body's down direction by d
+    heading = torch.rand(64, generator=gen) * 6.28
+    axis = torch.stack([heading.cos(), heading.sin(), torch.zeros(64)], dim=1)
+    angle = torch.rand(64, generator=gen) * 3.0
+    tilted = quat.multiply(quat.from_axis_angle(axis, angle), q)
+    torch.testing.assert_close(quat.tilt_distance(tilted, q), angle, atol=2e-4, rtol=0)
+    # never more than the full rotation distance, symmetric, and q == -q
+    other = quat.random_uniform(64, gen)
+    assert bool((quat.tilt_distance(other, q) <= quat.rotation_distance(other, q) + 1e-4).all())
+    torch.testing.assert_close(quat.tilt_distance(other, q), quat.tilt_distance(q, other))
+    torch.testing.assert_close(quat.tilt_distance(-other, q), quat.tilt_distance(other, q))
