@@ -114,26 +114,29 @@ def test_no_goal_is_reached_the_step_it_is_drawn() -> None:
 
 
 
+def _step_with_a_yawed_goal(level, yaw: float) -> dict:
+    """One held step of a resting object whose goal is its own orientation yawed by
+    ``yaw`` rad, under a curriculum ``level``: the step's outputs."""
+    from tests.fakes.hands import make_hand_batch
+
+    batch = make_hand_batch("pybullet", task={"spawn_mode": "resting"})
+    batch.set_goal_level(level)
+    batch.reset(0)
+    q = torch.from_numpy(batch.state[:, batch.quat].copy())
+    turn = quat.from_axis_angle(torch.tensor([[0.0, 0.0, 1.0]]), torch.tensor([yaw]))
+    batch.goal[:] = quat.multiply(turn, q).numpy()
+    out = batch.step(batch.state[:, batch.prev].copy())
+    batch.close()
+    return out
+
+
 def test_a_training_tolerance_scores_successes_the_task_would_not() -> None:
     """A goal 0.3 rad from the resting object: within a curriculum level's training
     tolerance of 0.4 it is reached (bonus, new goal), under the task's 0.1 it is not."""
     from lookahead_cli.task.curriculum import GoalLevel
-    from tests.fakes.hands import make_hand_batch
 
-    def step_near_goal(level):
-        batch = make_hand_batch("pybullet", task={"spawn_mode": "resting"})
-        batch.set_goal_level(level)
-        batch.reset(0)
-        q = torch.from_numpy(batch.state[:, batch.quat].copy())
-        turn = quat.from_axis_angle(torch.tensor([[0.0, 0.0, 1.0]]), torch.tensor([0.3]))
-        batch.goal[:] = quat.multiply(turn, q).numpy()
-        held = batch.state[:, batch.prev].copy()
-        out = batch.step(held)
-        batch.close()
-        return out
-
-    loose = step_near_goal(GoalLevel("yaw", 0.6, 0.45, tolerance=0.4))
-    strict = step_near_goal(GoalLevel("yaw", 0.6, 0.45))
+    loose = _step_with_a_yawed_goal(GoalLevel("yaw", 0.6, 0.45, tolerance=0.4), 0.3)
+    strict = _step_with_a_yawed_goal(GoalLevel("yaw", 0.6, 0.45), 0.3)
     assert bool(loose["success"][0]) and not bool(strict["success"][0])
     assert float(loose["reward"][0] - strict["reward"][0]) == pytest.approx(250.0, abs=1.0)
 
@@ -149,19 +152,7 @@ def test_a_roll_level_scores_goals_without_the_yaw() -> None:
     """A goal 0.5 rad of yaw from the resting object: under a roll level (the tilt metric)
     it is reached at once, under a tilt level (the full rotation) it is not."""
     from lookahead_cli.task.curriculum import GoalLevel
-    from tests.fakes.hands import make_hand_batch
 
-    def step_yawed_goal(level):
-        batch = make_hand_batch("pybullet", task={"spawn_mode": "resting"})
-        batch.set_goal_level(level)
-        batch.reset(0)
-        q = torch.from_numpy(batch.state[:, batch.quat].copy())
-        turn = quat.from_axis_angle(torch.tensor([[0.0, 0.0, 1.0]]), torch.tensor([0.5]))
-        batch.goal[:] = quat.multiply(turn, q).numpy()
-        out = batch.step(batch.state[:, batch.prev].copy())
-        batch.close()
-        return out
-
-    roll = step_yawed_goal(GoalLevel("roll", 0.6, 0.2))
-    tilt = step_yawed_goal(GoalLevel("tilt", 0.6, 0.2))
+    roll = _step_with_a_yawed_goal(GoalLevel("roll", 0.6, 0.2), 0.5)
+    tilt = _step_with_a_yawed_goal(GoalLevel("tilt", 0.6, 0.2), 0.5)
     assert bool(roll["success"][0]) and not bool(tilt["success"][0])
