@@ -134,15 +134,18 @@ class EnvBatch:
         self.goal_level = level
         # a level may score goals otherwise than the task: a looser training tolerance,
         # or (the roll stage) the tilt metric; rewards and goal draws then use a copy
-        update: dict[str, object] = {}
-        if level is not None and level.tolerance is not None:
-            update["success_tolerance"] = level.tolerance
-        if level is not None and level.goal_metric is not None:
-            update["goal_metric"] = level.goal_metric
-        if not update or self.task.options.model_dump(include=set(update)) == update:
+        own = self.task.options
+        wanted = {
+            "success_tolerance": own.success_tolerance if level is None or level.tolerance
+            is None else level.tolerance,
+            "goal_metric": own.goal_metric if level is None or level.goal_metric is None
+            else level.goal_metric,
+        }
+        keys = set(wanted)
+        if own.model_dump(include=keys) == wanted:
             self._scored = self.task
-        elif self._scored.options.model_dump(include=set(update)) != update:
-            task = self.options.task.model_copy(update=update)
+        elif self._scored.options.model_dump(include=keys) != wanted:
+            task = self.options.task.model_copy(update=wanted)
             self._scored = build_task(self.options.model_copy(update={"task": task}))
 
     def _new_goal(self, i: int) -> None:

@@ -156,3 +156,20 @@ def test_a_roll_level_scores_goals_without_the_yaw() -> None:
     roll = _step_with_a_yawed_goal(GoalLevel("roll", 0.6, 0.2), 0.5)
     tilt = _step_with_a_yawed_goal(GoalLevel("tilt", 0.6, 0.2), 0.5)
     assert bool(roll["success"][0]) and not bool(tilt["success"][0])
+
+
+def test_a_level_change_rescores_with_both_its_tolerance_and_its_metric() -> None:
+    """From a loose-tolerance roll level to one at the task's tolerance: the second must
+    not keep the first one's tolerance (both score with the tilt metric)."""
+    from lookahead_cli.task.curriculum import GoalLevel
+    from tests.fakes.hands import make_hand_batch
+
+    batch = make_hand_batch("pybullet", task={"spawn_mode": "resting"})
+    batch.set_goal_level(GoalLevel("roll", 0.6, 0.45, tolerance=0.4))
+    assert batch._scored.options.success_tolerance == pytest.approx(0.4)
+    batch.set_goal_level(GoalLevel("roll", 0.6, 0.2))
+    assert batch._scored.options.success_tolerance == pytest.approx(0.1)
+    assert batch._scored.options.goal_metric == "tilt"
+    batch.set_goal_level(None)
+    assert batch._scored is batch.task
+    batch.close()
