@@ -84,6 +84,39 @@ def test_turning_tells_the_face_up_and_the_tilt_off_it():
 
 
 
+def test_tilt_axes_files_goals_by_the_way_the_object_tips():
+    run = ROOT / "examples" / "training" / "cube-tilt-mujoco"
+    *_, data = _run("tilt_axes.py", str(run), "--num-envs", "2", "--steps", "30",
+                    "--max-angle", "0.8", "--min-angle", "0.4")
+    assert data["stage"] == "roll" and len(data["sectors"]) == 8
+    assert [r["heading_deg"] for r in data["sectors"]] == list(range(0, 360, 45))
+    for r in data["sectors"]:
+        assert r["goals"] == 0 or 0.0 <= r["reached_share"] <= 1.0
+
+
+def test_tilt_axes_heading_of_turns_about_horizontal_axes():
+    import importlib.util
+    import math
+
+    import torch
+
+    from lookahead_cli.task import quat
+
+    spec = importlib.util.spec_from_file_location("tilt_axes", SCRIPTS / "tilt_axes.py")
+    tilt_axes = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tilt_axes)
+    current = quat.random_uniform(4, torch.Generator().manual_seed(0))
+    headings = torch.tensor([0.0, math.pi / 2, math.pi, -math.pi / 4])
+    axes = torch.stack([headings.cos(), headings.sin(), torch.zeros(4)], dim=1)
+    # a positive turn about u and a negative one about -u tip the same way
+    for sign in (1.0, -1.0):
+        turn = quat.from_axis_angle(sign * axes, sign * torch.full((4,), 0.7))
+        goal = quat.multiply(turn, current)
+        got = tilt_axes.tip_heading(current, goal)
+        assert torch.allclose(torch.cos(got - headings), torch.ones(4), atol=1e-5)
+    assert tilt_axes.sector_of(headings).tolist() == [0, 2, 4, 7]
+
+
 def test_the_turning_recipe_resolves_with_every_plugin_option_valid():
     from lookahead_cli.stages.base import Layers
     from lookahead_cli.stages.train import TrainPolicyConfig
