@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from lookahead_cli import registry
-from lookahead_cli.artifacts import read_run_config
+from lookahead_cli.artifacts import load_policy_run
 from lookahead_cli.contracts import CurriculumEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
@@ -73,18 +73,18 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    saved = read_run_config(args.run)
-    sim = registry.load("simulator", saved["sim"]["name"])
-    options = dict(saved["sim"]["options"])
+    run = load_policy_run(args.run / "checkpoints" / args.checkpoint, torch.device("cpu"),
+                          "run")
+    sim = registry.load("simulator", run.sim.name)
+    options = dict(run.sim.options)
     options["task"] = {**options.get("task", {}), "spawn_mode": "resting"}
     sim_options = sim.Options.model_validate(options)
-    policy = registry.load("policy", saved["policy"]["name"]).load(
-        args.run / "checkpoints" / args.checkpoint, torch.device("cpu"))
+    policy = run.policy
     task = sim.make_task(sim_options)
     qs = task.layout.slice("object_quat")
     env = sim.make_env(sim_options, args.num_envs, args.seed)
     if not isinstance(env, CurriculumEnv):
-        parser.error(f"simulator {saved['sim']['name']!r} has no goal curriculum")
+        parser.error(f"simulator {run.sim.name!r} has no goal curriculum")
     # one stage, never promoted: every goal in the band for the whole measurement
     env.set_curriculum(GoalCurriculumOptions(
         enabled=True, stages=[args.stage], start_angle=args.max_angle,

@@ -44,7 +44,7 @@ import torch
 import yaml
 
 from lookahead_cli import registry
-from lookahead_cli.artifacts import read_run_config
+from lookahead_cli.artifacts import load_policy_run
 from lookahead_cli.contracts import CurriculumEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
@@ -92,10 +92,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--near must be above 0 rad, got {args.near}")
     if not 0 < args.tilt < math.pi / 4:
         parser.error(f"--tilt must be between 0 and pi/4 rad, got {args.tilt}")
-    torch.set_num_threads(1)
-
     if not (args.run / "config.yaml").is_file():
         parser.error(f"{args.run} is not a train-policy run (no config.yaml)")
+    torch.set_num_threads(1)
+
     try:
         return _measure(parser, args)
     except UserError as exc:
@@ -103,24 +103,24 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    saved = read_run_config(args.run)
-    sim = registry.load("simulator", saved["sim"]["name"])
-    options = dict(saved["sim"]["options"])
+    run = load_policy_run(args.run / "checkpoints" / args.checkpoint, torch.device("cpu"),
+                          "run")
+    sim = registry.load("simulator", run.sim.name)
+    options = dict(run.sim.options)
     task_options = {**options.get("task", {}), "goal_mode": "vertical", "spawn_mode": "resting"}
     for item in args.set:
         key, _, value = item.partition("=")
         task_options[key] = yaml.safe_load(value)
     options["task"] = task_options
     sim_options = sim.Options.model_validate(options)
-    policy = registry.load("policy", saved["policy"]["name"]).load(
-        args.run / "checkpoints" / args.checkpoint, torch.device("cpu"))
+    policy = run.policy
     task = sim.make_task(sim_options)
     qs = task.layout.slice("object_quat")
 
     env = sim.make_env(sim_options, args.num_envs, args.seed)
     if args.max_angle is not None:
         if not isinstance(env, CurriculumEnv):
-            parser.error(f"simulator {saved['sim']['name']!r} has no goal curriculum")
+            parser.error(f"simulator {run.sim.name!r} has no goal curriculum")
         # one stage, never promoted: goals within max_angle for the whole measurement
         env.set_curriculum(GoalCurriculumOptions(
             enabled=True, stages=["yaw"], start_angle=args.max_angle,
