@@ -144,10 +144,11 @@ def tilt_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     bodies of ``a`` and ``b``: their rotation distance ignoring any turn about the
     world's vertical axis (0 exactly when ``a = rot_z(d) * b`` for some ``d``).
     """
+    a, b = torch.broadcast_tensors(a, b)
     down = torch.zeros((*a.shape[:-1], 3), dtype=a.dtype, device=a.device)
     down[..., 2] = -1.0
     da = rotate(conjugate(a), down)
-    db = rotate(conjugate(b.expand_as(a)), down)
+    db = rotate(conjugate(b), down)
     sin = torch.linalg.vector_norm(torch.linalg.cross(da, db, dim=-1), dim=-1)
     return torch.atan2(sin, torch.linalg.vecdot(da, db))
 
