@@ -4,7 +4,9 @@ For every real state ``s_t`` of a batch of ``B`` environments the planner imagin
 ``N`` policy-guided trajectories of ``H`` model steps (:class:`~.rollout.ImaginedRollout`
 with :class:`~.rollout.PolicySampling`: ``a_h ~ pi(. | observe(s_h, goal))``, clipped to
 ``[-1, 1]``), scores them by their discounted return bootstrapped on ``V``, and returns
-the mean first action of the ``E`` best (:func:`~.selection.elite_mean`). Another
+the mean first action of the ``E`` best (:func:`~.selection.elite_mean`; or, with
+``selection="softmax"``, the mean of all N weighted by their returns,
+:func:`~.selection.softmax_mean`). Another
 planner (CEM, MPPI) reuses the rollout with its own action source and selection rule.
 
 Sampling uses the planner's own :class:`torch.Generator`, so the actions are a function
@@ -14,12 +16,16 @@ of the seed and the inputs only.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 
 from ..contracts import DynamicsModel, Planner, Policy, Task
 from .rollout import Autocast, Bootstrap, ImaginedRollout, PolicySampling
-from .selection import elite_mean
+from .selection import elite_mean, softmax_mean
+
+#: How the planner turns scored trajectories into one action.
+SelectionRule = Literal["elites", "softmax"]
 
 
 @dataclass
@@ -27,10 +33,12 @@ class PlanDetails:
     """Everything one planning call computed (for tests, diagnostics and benchmarks).
 
     Attributes:
-        action: ``[B, A]`` the chosen actions (mean of the elites' first actions).
+        action: ``[B, A]`` the chosen actions (mean of the elites' first actions, or
+            the return-weighted mean of all first actions).
         returns: ``[B, N]`` the imagined discounted returns ``G`` (float32).
         first_actions: ``[B, N, A]`` the clipped first action of every trajectory.
-        elites: ``[B, E]`` indices (into ``N``) of the elite trajectories, best first.
+        elites: ``[B, E]`` indices (into ``N``) of the elite trajectories, best first
+            (with softmax selection: the ``E`` of largest weight).
     """
 
     action: torch.Tensor
@@ -62,6 +70,10 @@ class LookaheadPlanner(Planner):
             imagined trajectories (1: the policy's own distribution, the paper's).
         mean_candidate: whether one trajectory per state follows the policy's mean
             action throughout (the deterministic policy's own choice as a candidate).
+        selection: ``"elites"`` (the mean first action of the E best, the paper's) or
+            ``"softmax"`` (all N first actions weighted by ``softmax(z / temperature)``,
+            ``z`` the return in standard deviations of the state's N returns).
+        temperature: the softmax selection's temperature (> 0).
 
     Raises:
         ValueError: for sizes out of range or an unknown mode (the plugin validates
@@ -85,11 +97,17 @@ class LookaheadPlanner(Planner):
         exploration_std: float = 0.0,
         std_scale: float = 1.0,
         mean_candidate: bool = False,
+        selection: SelectionRule = "elites",
+        temperature: float = 1.0,
     ) -> None:
         if horizon < 1 or trajectories < 1 or not 1 <= elites <= trajectories:
             raise ValueError(
                 f"need H >= 1 and 1 <= E <= N; got H={horizon} N={trajectories} E={elites}"
             )
+        if selection not in ("elites", "softmax"):
+            raise ValueError(f"unknown selection {selection!r}")
+        if not temperature > 0:
+            raise ValueError(f"need temperature > 0; got {temperature}")
         self.task = task
         self.policy = policy
         self.dynamics = dynamics
@@ -101,6 +119,8 @@ class LookaheadPlanner(Planner):
         self.autocast = autocast
         self.device = torch.device(device)
         self.seed = int(seed)
+        self.selection = selection
+        self.temperature = float(temperature)
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(self.seed)
         #: The imagined-rollout evaluator the planner scores its trajectories with.
@@ -125,7 +145,11 @@ class LookaheadPlanner(Planner):
         goal = torch.as_tensor(goal, dtype=torch.float32, device=self.device)
         result = self.rollout.evaluate(state, goal, self.trajectories, self._sampling)
         first_actions = result.first_actions
-        chosen = elite_mean(result.returns, first_actions, self.elites)
+        if self.selection == "softmax":
+            chosen = softmax_mean(result.returns, first_actions, self.temperature,
+                                  report=self.elites)
+        else:
+            chosen = elite_mean(result.returns, first_actions, self.elites)
         return PlanDetails(chosen.action, result.returns, first_actions, chosen.elites)
 
     def plan(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:

@@ -60,6 +60,18 @@ class LookaheadOptions(Options):
         "policy's own choice is always among the N candidates (false: all N sampled, as in "
         "the paper). The executed action is still the mean of the E best first actions.",
     )
+    selection: Literal["elites", "softmax"] = Field(
+        "elites", description="How the scored trajectories give the action: elites = the "
+        "mean first action of the E best (the paper's); softmax = the mean first action "
+        "of all N weighted by softmax(z / temperature), z the return in standard "
+        "deviations of the state's N returns (MPPI-style weighting: less weight on the "
+        "one sample the value happens to rate highest).",
+    )
+    temperature: float = Field(
+        1.0, gt=0.0, description="Temperature of the softmax selection, in standard "
+        "deviations of a state's N returns: large gives the plain mean of the N samples, "
+        "small the single best. Unused by elites selection.",
+    )
     autocast: Literal["none", "bf16"] = Field(
         "none", description="bf16: run policy and dynamics networks under bfloat16 "
         "autocast (AMX/AVX512-BF16 on CPU); rewards and returns stay float32.",
@@ -147,5 +159,6 @@ class LookaheadPlannerPlugin(PlannerPlugin):
             gamma=resolve_gamma(opts, policy), bootstrap=opts.bootstrap,
             autocast=opts.autocast, device=device, seed=seed,
             exploration_std=opts.exploration_std, std_scale=opts.std_scale,
-            mean_candidate=opts.mean_candidate,
+            mean_candidate=opts.mean_candidate, selection=opts.selection,
+            temperature=opts.temperature,
         )
