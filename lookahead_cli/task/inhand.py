@@ -27,6 +27,9 @@ from ..errors import UserError
 from . import quat
 from .curriculum import GoalLevel, resting_orientation, sample_goal_near
 
+#: The goal (and uniform-spawn) families; see :func:`sample_goal_family`.
+GoalMode = Literal["any", "vertical", "isaacgymenvs"]
+
 
 class InHandTaskOptions(Options):
     """Reward scales and episode rules of the in-hand task.
@@ -98,11 +101,14 @@ class InHandTaskOptions(Options):
         "(the angle between the directions that point down in each), which a curriculum's "
         "'roll' stage trains with.",
     )
-    goal_mode: Literal["any", "vertical"] = Field(
+    goal_mode: GoalMode = Field(
         "any", description="'any': uniform random goal orientations (paper); 'vertical': "
         "yaw-only goals (easier): each goal is the object's orientation when it is drawn, "
         "turned about the vertical axis by a uniform angle, so it keeps the face the "
-        "object rests on (with spawn_mode 'uniform' spawns are yaw-only too).",
+        "object rests on (with spawn_mode 'uniform' spawns are yaw-only too); "
+        "'isaacgymenvs': rot_x(pi u) * rot_y(pi v) with u, v uniform in [-1, 1], the "
+        "two-angle family IsaacGymEnvs' in-hand tasks draw (randomize_rotation in "
+        "shadow_hand.py), from which the paper took its task.",
     )
     spawn_mode: Literal["uniform", "resting"] = Field(
         "uniform", description="'uniform': the object spawns at an orientation drawn like "
@@ -158,6 +164,27 @@ def state_layout(num_joints: int, action_size: int, angular_velocity: bool,
     if command:
         comps.append(("command", action_size))
     return StateLayout(tuple(comps))
+
+
+def sample_goal_family(mode: GoalMode, n: int,
+                       generator: torch.Generator | None = None) -> torch.Tensor:
+    """``n`` orientations of a ``goal_mode`` family: ``[n, 4]`` float32.
+
+    ``any``: uniform on SO(3); ``vertical``: about the world z axis, uniform angle;
+    ``isaacgymenvs``: ``rot_x(pi u) * rot_y(pi v)``, ``u, v`` uniform in ``[-1, 1]``.
+    """
+    if mode == "any":
+        return quat.random_uniform(n, generator)
+    if mode == "isaacgymenvs":
+        u = torch.rand(n, 2, generator=generator, dtype=torch.float64) * 2.0 - 1.0
+        x = torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64).expand(n, 3)
+        y = torch.tensor([0.0, 1.0, 0.0], dtype=torch.float64).expand(n, 3)
+        return quat.normalize(quat.multiply(quat.from_axis_angle(x, u[:, 0] * math.pi),
+                                            quat.from_axis_angle(y, u[:, 1] * math.pi))).float()
+    angle = (torch.rand(n, generator=generator, dtype=torch.float64) * 2.0 - 1.0) * math.pi
+    axis = torch.zeros(n, 3, dtype=torch.float64)
+    axis[:, 2] = 1.0
+    return quat.from_axis_angle(axis, angle).float()
 
 
 class InHandTask(Task):
@@ -370,16 +397,9 @@ class InHandTask(Task):
     def sample_orientations(
         self, n: int, generator: torch.Generator | None = None
     ) -> torch.Tensor:
-        """``n`` orientations for spawns and goals under ``goal_mode``: ``[n, 4]`` float32.
-
-        ``any``: uniform on SO(3); ``vertical``: about the world z axis, uniform angle.
-        """
-        if self.options.goal_mode == "any":
-            return quat.random_uniform(n, generator)
-        angle = (torch.rand(n, generator=generator, dtype=torch.float64) * 2.0 - 1.0) * math.pi
-        axis = torch.zeros(n, 3, dtype=torch.float64)
-        axis[:, 2] = 1.0
-        return quat.from_axis_angle(axis, angle).float()
+        """``n`` orientations for spawns and goals under ``goal_mode``: ``[n, 4]`` float32
+        (:func:`sample_goal_family`)."""
+        return sample_goal_family(self.options.goal_mode, n, generator)
 
     def sample_spawn(self, generator: torch.Generator | None = None) -> torch.Tensor:
         """The object's orientation at the start of an episode, under ``spawn_mode``: ``[4]``."""

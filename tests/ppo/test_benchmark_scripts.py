@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = ROOT / "examples" / "benchmarks"
 
@@ -136,3 +138,36 @@ def test_turning_refuses_a_missing_run_in_one_line(tmp_path):
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert "is not a train-policy run" in out.stderr
+
+
+def test_goal_geometry_measures_how_many_goals_a_flat_box_can_match():
+    *_, report = _run("goal_geometry.py", "--samples", "2000")
+    rows = {(r["goal_mode"], r["wrist_range"] > 0, r["axis"]): r for r in report["rows"]}
+    level, pitched = rows[("any", False, "x")], rows[("any", True, "y")]
+    # pitching the palm can only bring more goals within reach of a flat pose
+    assert level["share_within"]["0.1"] < pitched["share_within"]["0.1"]
+    assert 0.0 < level["mean"] < 1.0
+
+
+def test_goal_geometry_distance_to_a_flat_pose():
+    import importlib.util
+    import math
+
+    import torch
+
+    from lookahead_cli.task import quat
+
+    spec = importlib.util.spec_from_file_location("goal_geometry", SCRIPTS / "goal_geometry.py")
+    geometry = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(geometry)
+    x = torch.tensor([[1.0, 0.0, 0.0]])
+    z = torch.tensor([[0.0, 0.0, 1.0]])
+    yawed = quat.from_axis_angle(z, torch.tensor([1.0]))
+    tilted = quat.multiply(quat.from_axis_angle(x, torch.tensor([0.3])), yawed)
+    on_edge = quat.from_axis_angle(x, torch.tensor([math.pi / 4]))
+    d = lambda q, reach, axis: float(geometry.distance_to_flat(q, reach, axis)[0])  # noqa: E731
+    assert d(yawed, 0.0, "x") < 1e-6  # any yaw of a face-down box is flat
+    assert d(tilted, 0.0, "x") == pytest.approx(0.3, abs=1e-6)
+    assert d(tilted, 0.5, "x") < 1e-3  # a palm pitched about x takes the tilt
+    assert d(tilted, 0.5, "y") == pytest.approx(0.3, abs=1e-6)  # about y it cannot
+    assert d(on_edge, 0.0, "x") == pytest.approx(math.pi / 4, abs=1e-6)

@@ -171,6 +171,22 @@ def test_vertical_mode_samples_yaw_only() -> None:
     assert float(anyq[:, :2].abs().max()) > 0.5
 
 
+def test_isaacgymenvs_mode_samples_a_turn_about_x_after_one_about_y() -> None:
+    task = full_task(goal_mode="isaacgymenvs")
+    q = task.sample_orientations(2000, torch.Generator().manual_seed(2))
+    assert q.shape == (2000, 4) and q.dtype == torch.float32
+    # rot_x(a) * rot_y(b) leaves the body y axis in the world's y-z plane (rot_y fixes
+    # it, rot_x keeps it there); a uniform rotation almost never does.
+    y = torch.tensor([0.0, 1.0, 0.0]).expand(2000, 3)
+    assert float(quat.rotate(q, y)[:, 0].abs().max()) < 1e-5
+    anyq = full_task().sample_orientations(2000, torch.Generator().manual_seed(2))
+    assert float(quat.rotate(anyq, y)[:, 0].abs().max()) > 0.5
+    # both angles span their whole range: the object's z axis points anywhere on the sphere
+    z = quat.rotate(q, torch.tensor([0.0, 0.0, 1.0]).expand(2000, 3))
+    assert float(z[:, 2].min()) < -0.99 and float(z[:, 2].max()) > 0.99
+    assert float(z[:, 0].min()) < -0.99 and float(z[:, 0].max()) > 0.99
+
+
 def test_filtered_actions_add_the_command_to_the_state() -> None:
     assert not full_task().filters_actions
     for kw in ({"action_mode": "relative"}, {"target_moving_average": 0.5}):

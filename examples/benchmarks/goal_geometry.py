@@ -1,0 +1,88 @@
+"""How many goal orientations a box can match while lying flat on the palm.
+
+A box resting on a face of a level palm can take any yaw but no tilt; pitching the palm
+(the hand's wrist flexion, +-0.785 rad, docs/rh8d-facts) adds tilts about one horizontal
+axis. A goal farther than the success tolerance from every such pose can only be reached
+with the object held off its face by the fingers. This script draws goals from a
+task's goal families and prints, for each, the share within a few distances of the
+nearest flat-on-the-palm pose, with a level palm and with the wrist's pitch.
+
+The distance from an orientation ``q`` to the nearest pose with face ``f`` down on a palm
+pitched by ``t`` about axis ``a`` is the angle between ``q``'s face normal ``q n_f`` and
+the palm's down direction ``rot_a(t) (-z)`` (swing-twist: the yaw left over is free), so
+the minimum runs over the six faces and a grid of pitches.
+
+Usage:
+    python examples/benchmarks/goal_geometry.py [--samples 200000] [--seed 0]
+
+Prints the table, then the same figures as one JSON line. In the MuJoCo and PyBullet
+scenes the wrist flexion axis is the world's -y (the hand's mount, rh8d.MOUNT_QUAT), so
+the "about y" rows are this hand's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import torch
+
+from lookahead_cli.task import quat
+from lookahead_cli.task.inhand import sample_goal_family
+
+#: wrist flexion's range (rad), docs/rh8d-facts.md (joint8: -0.7854 .. 0.7854)
+WRIST_RANGE = 0.7854
+DISTANCES = (0.1, 0.2, 0.3)
+
+
+def distance_to_flat(q: torch.Tensor, wrist_range: float, axis: str,
+                     pitches: int = 181) -> torch.Tensor:
+    """``[n]``: angle (rad) from each orientation ``q`` ``[n, 4]`` to the nearest pose
+    with a face of the box flat on a palm pitched by at most ``wrist_range`` about the
+    world's horizontal ``axis`` (``"x"`` or ``"y"``)."""
+    q = q.to(torch.float64)
+    n = q.shape[0]
+    eye = torch.eye(3, dtype=torch.float64)
+    normals = torch.stack([quat.rotate(q, eye[i].expand(n, 3)) for i in range(3)], dim=1)
+    faces = torch.cat([normals, -normals], dim=1)  # [n, 6, 3] outward face normals
+    t = torch.linspace(-wrist_range, wrist_range, pitches if wrist_range > 0 else 1,
+                       dtype=torch.float64)
+    zeros = torch.zeros_like(t)
+    if axis == "x":  # rot_x(t) (-z) = (0, sin t, -cos t)
+        down = torch.stack([zeros, torch.sin(t), -torch.cos(t)], dim=1)
+    else:  # rot_y(t) (-z) = (-sin t, 0, -cos t)
+        down = torch.stack([-torch.sin(t), zeros, -torch.cos(t)], dim=1)
+    cos = torch.einsum("nfk,pk->nfp", faces, down).clamp(-1.0, 1.0)
+    return torch.acos(cos.amax(dim=(1, 2)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=200_000, help="goals per family")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if args.samples < 1:
+        parser.error(f"--samples must be at least 1, got {args.samples}")
+    print(f"share of goals within d of a pose with a face flat on the palm "
+          f"({args.samples} goals per family)")
+    print(f"{'goals':<14} {'palm':<22} " + " ".join(f"d<={d:<5}" for d in DISTANCES)
+          + "  mean (rad)")
+    report = []
+    for mode in ("any", "isaacgymenvs"):
+        q = sample_goal_family(mode, args.samples, torch.Generator().manual_seed(args.seed))
+        rows = [("level", 0.0, "x")] + [(f"pitch +-{WRIST_RANGE:.2f} about {a}",
+                                         WRIST_RANGE, a) for a in ("x", "y")]
+        for label, reach, axis in rows:
+            d = distance_to_flat(q, reach, axis)
+            shares = " ".join(f"{float((d <= x).double().mean()):<8.3f}" for x in DISTANCES)
+            print(f"{mode:<14} {label:<22} {shares} {float(d.mean()):.3f}")
+            report.append({"goal_mode": mode, "wrist_range": reach, "axis": axis,
+                           "mean": float(d.mean()),
+                           "share_within": {str(x): float((d <= x).double().mean())
+                                            for x in DISTANCES}})
+    print(json.dumps({"samples": args.samples, "rows": report}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
