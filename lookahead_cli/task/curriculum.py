@@ -86,6 +86,18 @@ class GoalCurriculumOptions(Options):
         "z-rotation curriculum as in Hora and MuJoCo Playground's LEAP z-rotation). "
         "Evaluation still sees the task's goals.",
     )
+    tilt_heading: float | None = Field(
+        None, ge=-math.pi, le=math.pi, description="Heading (rad, from the world's x "
+        "axis toward its y axis) of the horizontal axis that tilt, roll and yaw_tilt "
+        "goals turn about, within +-tilt_heading_spread of it or of the opposite heading "
+        "(half the time each, so the object tips both ways across it). None: any "
+        "heading. Aims a stage at the tilts a policy lacks (examples/benchmarks/"
+        "tilt_axes.py measures which).",
+    )
+    tilt_heading_spread: float = Field(
+        0.4, gt=0, le=math.pi / 2, description="Half-width (rad) of the headings drawn "
+        "about tilt_heading (unused without it).",
+    )
     start_tolerance: float | None = Field(
         None, gt=0, description="Success tolerance (rad) while training starts, looser "
         "than the task's success_tolerance; each promotion multiplies it by "
@@ -122,6 +134,10 @@ class GoalLevel:
     tolerance: float | None = None
     #: yaw-stage goals: on either side (``"both"``) or counter-clockwise (``"positive"``)
     yaw_direction: str = "both"
+    #: tilt, roll and yaw_tilt goals: the heading (rad) of their tilt axis (``None``: any)
+    tilt_heading: float | None = None
+    #: half-width (rad) of the headings drawn about ``tilt_heading``
+    tilt_heading_spread: float = 0.4
 
     @property
     def goal_metric(self) -> Literal["tilt"] | None:
@@ -131,14 +147,18 @@ class GoalLevel:
 
     def to_json(self) -> dict[str, Any]:
         return {"stage": self.stage, "max_angle": self.max_angle, "min_angle": self.min_angle,
-                "tolerance": self.tolerance, "yaw_direction": self.yaw_direction}
+                "tolerance": self.tolerance, "yaw_direction": self.yaw_direction,
+                "tilt_heading": self.tilt_heading,
+                "tilt_heading_spread": self.tilt_heading_spread}
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> GoalLevel:
-        tol = data.get("tolerance")
+        tol, heading = data.get("tolerance"), data.get("tilt_heading")
         return cls(str(data["stage"]), float(data["max_angle"]),  # type: ignore[arg-type]
                    float(data["min_angle"]), None if tol is None else float(tol),
-                   str(data.get("yaw_direction", "both")))
+                   str(data.get("yaw_direction", "both")),
+                   None if heading is None else float(heading),
+                   float(data.get("tilt_heading_spread", 0.4)))
 
 
 class GoalCurriculum:
@@ -165,7 +185,8 @@ class GoalCurriculum:
         """The goal family and distances now in force."""
         o = self.options
         return GoalLevel(o.stages[self.stage_index], self.max_angle, o.min_angle,
-                         self.tolerance, o.yaw_direction)
+                         self.tolerance, o.yaw_direction, o.tilt_heading,
+                         o.tilt_heading_spread)
 
     @property
     def finished(self) -> bool:
@@ -264,9 +285,17 @@ def _about(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
     return quat.from_axis_angle(axis.reshape(1, 3), angle.reshape(1))[0]
 
 
-def _horizontal_axis(generator: torch.Generator | None) -> torch.Tensor:
-    """A unit axis in the horizontal plane, of uniform heading (float64)."""
-    heading = 2.0 * math.pi * torch.rand(1, generator=generator, dtype=torch.float64)
+def _horizontal_axis(level: GoalLevel, generator: torch.Generator | None) -> torch.Tensor:
+    """A unit axis in the horizontal plane (float64): of uniform heading, or within
+    ``tilt_heading_spread`` of the level's ``tilt_heading`` or of the opposite heading,
+    each half of the time (one random draw either way)."""
+    u = torch.rand(1, generator=generator, dtype=torch.float64)
+    if level.tilt_heading is None:
+        heading = 2.0 * math.pi * u
+    else:
+        flip = (u >= 0.5).to(torch.float64)
+        within = 2.0 * torch.remainder(2.0 * u, 1.0) - 1.0
+        heading = level.tilt_heading + within * level.tilt_heading_spread + math.pi * flip
     return torch.cat([torch.cos(heading), torch.sin(heading),
                       torch.zeros(1, dtype=torch.float64)])
 
@@ -303,11 +332,11 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
     if level.stage == "yaw":
         rot = _about(z, _signed_band(level, generator, level.yaw_direction == "positive"))
     elif level.stage in ("tilt", "roll"):
-        rot = _about(_horizontal_axis(generator), _signed_band(level, generator))
+        rot = _about(_horizontal_axis(level, generator), _signed_band(level, generator))
     elif level.stage == "yaw_tilt":
         u = torch.rand(2, generator=generator, dtype=torch.float64)
         yaw = _about(z, (2.0 * u[0] - 1.0) * math.pi)
-        tilt = _about(_horizontal_axis(generator), u[1] * min(level.max_angle, math.pi))
+        tilt = _about(_horizontal_axis(level, generator), u[1] * min(level.max_angle, math.pi))
         rot = quat.multiply(tilt, yaw)
     elif level.stage == "face_down":
         u = torch.rand(3, generator=generator, dtype=torch.float64)

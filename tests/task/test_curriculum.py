@@ -121,6 +121,36 @@ def test_tilt_goals_turn_about_a_horizontal_axis_of_any_heading() -> None:
     assert float(heading.max() - heading.min()) > 5.0  # every heading is drawn
 
 
+@pytest.mark.parametrize("stage", ["tilt", "roll", "yaw_tilt"])
+def test_tilt_heading_aims_the_tilt_axis_and_tips_both_ways(stage: str) -> None:
+    gen = torch.Generator().manual_seed(8)
+    current = quat.random_uniform(300, gen)
+    level = GoalLevel(stage, 1.0, 0.2, tilt_heading=0.5, tilt_heading_spread=0.3)
+    goals = torch.stack([sample_goal_near(q, level, gen) for q in current])
+    turn = quat.difference(goals, current)
+    if stage == "yaw_tilt":  # goal = tilt * yaw * current: the tilt is turn's swing part
+        z = torch.tensor([[0.0, 0.0, 1.0]]).expand(300, 3)
+        down_goal, down_cur = quat.rotate(turn, z), z
+        axis = torch.linalg.cross(down_cur, down_goal)
+    else:
+        axis = turn[:, :3]
+    axis = axis[axis.norm(dim=1) > 1e-3]  # (yaw_tilt draws tilts from 0 up)
+    axis = axis / axis.norm(dim=1, keepdim=True)
+    heading = torch.atan2(axis[:, 1], axis[:, 0])
+    # the axis lies within the spread of 0.5 rad or of the opposite heading (a negative turn)
+    off = torch.remainder(heading - 0.5 + math.pi / 2, math.pi) - math.pi / 2
+    assert float(off.abs().max()) < 0.3 + 1e-3
+    assert float((heading - 0.5).cos().min()) < -0.9 < 0.9 < float((heading - 0.5).cos().max())
+
+
+def test_tilt_heading_travels_with_the_level() -> None:
+    c = _curriculum(stages=["tilt"], tilt_heading=-1.0, tilt_heading_spread=0.2)
+    assert (c.level.tilt_heading, c.level.tilt_heading_spread) == (-1.0, 0.2)
+    assert GoalLevel.from_json(c.level.to_json()) == c.level
+    old = {"stage": "tilt", "max_angle": 0.4, "min_angle": 0.2, "tolerance": None}
+    assert GoalLevel.from_json(old).tilt_heading is None  # levels saved before the option
+
+
 def test_yaw_tilt_goals_yaw_freely_and_tilt_at_most_max_angle() -> None:
     gen = torch.Generator().manual_seed(6)
     current = quat.random_uniform(300, gen)
