@@ -115,7 +115,7 @@ policy:
     save_best_after: 20
     keep_checkpoints: 1000
 num_envs: 128
-steps: 120000000
+steps: 80000000
 keep_transitions: false
 max_transitions: null
 torch_threads: 1
