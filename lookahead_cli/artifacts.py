@@ -171,6 +171,24 @@ def load_policy_run(path: Path | None, device: Any, role: str = "--policy-run") 
                      read_run_layout(path) or _derived_layout(sim))
 
 
+def load_run_checkpoint(run: Path, checkpoint: str, device: Any) -> PolicyRun:
+    """Load checkpoint ``checkpoint`` (a name under ``run/checkpoints``, e.g. ``last``) of
+    the train-policy run ``run``, with the run's simulator settings (the benchmark
+    scripts' entry point).
+
+    Raises:
+        UserError: ``run`` is not a train-policy run, it has no such checkpoint, or the
+            policy does not load.
+    """
+    run = Path(run)
+    if not (run / "config.yaml").is_file():
+        raise UserError(f"{run} is not a train-policy run (no config.yaml)")
+    path = run / "checkpoints" / checkpoint
+    if not path.is_dir():
+        raise UserError(f"{run} has no checkpoint {checkpoint!r} (under {run / 'checkpoints'})")
+    return load_policy_run(path, device, "run")
+
+
 def _derived_layout(sim: SimulatorChoice) -> FullLayout | None:
     """The layout ``sim``'s plugin gives for its options (``None``: not installed, or
     options it no longer takes; whatever uses the run then fails on them itself)."""

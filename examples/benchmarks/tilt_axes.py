@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from lookahead_cli import registry
-from lookahead_cli.artifacts import load_policy_run
+from lookahead_cli.artifacts import load_run_checkpoint
 from lookahead_cli.contracts import CurriculumEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
@@ -63,8 +63,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not 0 < args.min_angle < args.max_angle <= math.pi:
         parser.error("need 0 < --min-angle < --max-angle <= pi")
-    if not (args.run / "config.yaml").is_file():
-        parser.error(f"{args.run} is not a train-policy run (no config.yaml)")
     torch.set_num_threads(1)
     try:
         return _measure(parser, args)
@@ -73,8 +71,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    run = load_policy_run(args.run / "checkpoints" / args.checkpoint, torch.device("cpu"),
-                          "run")
+    run = load_run_checkpoint(args.run, args.checkpoint, torch.device("cpu"))
     sim = registry.load("simulator", run.sim.name)
     options = dict(run.sim.options)
     options["task"] = {**options.get("task", {}), "spawn_mode": "resting"}

@@ -44,7 +44,7 @@ import torch
 import yaml
 
 from lookahead_cli import registry
-from lookahead_cli.artifacts import load_policy_run
+from lookahead_cli.artifacts import load_run_checkpoint
 from lookahead_cli.contracts import CurriculumEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
@@ -92,8 +92,6 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--near must be above 0 rad, got {args.near}")
     if not 0 < args.tilt < math.pi / 4:
         parser.error(f"--tilt must be between 0 and pi/4 rad, got {args.tilt}")
-    if not (args.run / "config.yaml").is_file():
-        parser.error(f"{args.run} is not a train-policy run (no config.yaml)")
     torch.set_num_threads(1)
 
     try:
@@ -103,8 +101,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    run = load_policy_run(args.run / "checkpoints" / args.checkpoint, torch.device("cpu"),
-                          "run")
+    run = load_run_checkpoint(args.run, args.checkpoint, torch.device("cpu"))
     sim = registry.load("simulator", run.sim.name)
     options = dict(run.sim.options)
     task_options = {**options.get("task", {}), "goal_mode": "vertical", "spawn_mode": "resting"}

@@ -171,3 +171,12 @@ def test_goal_geometry_distance_to_a_flat_pose():
     assert d(tilted, 0.5, "x") < 1e-3  # a palm pitched about x takes the tilt
     assert d(tilted, 0.5, "y") == pytest.approx(0.3, abs=1e-6)  # about y it cannot
     assert d(on_edge, 0.0, "x") == pytest.approx(math.pi / 4, abs=1e-6)
+
+
+def test_tilt_axes_refuses_a_missing_checkpoint_in_one_line():
+    run = ROOT / "examples" / "training" / "cube-roll-mujoco"
+    out = subprocess.run([sys.executable, str(SCRIPTS / "tilt_axes.py"), str(run),
+                          "--checkpoint", "step_000000000001"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert "has no checkpoint 'step_000000000001'" in out.stderr
