@@ -16,7 +16,7 @@ of the seed and the inputs only.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import torch
 
@@ -104,7 +104,7 @@ class LookaheadPlanner(Planner):
             raise ValueError(
                 f"need H >= 1 and 1 <= E <= N; got H={horizon} N={trajectories} E={elites}"
             )
-        if selection not in ("elites", "softmax"):
+        if selection not in get_args(SelectionRule):
             raise ValueError(f"unknown selection {selection!r}")
         if not temperature > 0:
             raise ValueError(f"need temperature > 0; got {temperature}")

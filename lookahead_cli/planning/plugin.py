@@ -10,7 +10,7 @@ from pydantic import BaseModel, Field, ValidationError, ValidationInfo, field_va
 from ..config import Options, format_validation_error
 from ..contracts import Discounted, DynamicsModel, PlannerPlugin, Policy, Task
 from ..errors import UserError
-from .lookahead import LookaheadPlanner
+from .lookahead import LookaheadPlanner, SelectionRule
 
 #: PPO's discount in IsaacGymEnvs' ShadowHand PPO config (``gamma: 0.99``).
 PPO_GAMMA = 0.99
@@ -60,7 +60,7 @@ class LookaheadOptions(Options):
         "policy's own choice is always among the N candidates (false: all N sampled, as in "
         "the paper). The executed action is still the mean of the E best first actions.",
     )
-    selection: Literal["elites", "softmax"] = Field(
+    selection: SelectionRule = Field(
         "elites", description="How the scored trajectories give the action: elites = the "
         "mean first action of the E best (the paper's); softmax = the mean first action "
         "of all N weighted by softmax(z / temperature), z the return in standard "
