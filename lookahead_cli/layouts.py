@@ -223,6 +223,32 @@ def require_match(expected: FullLayout, got: FullLayout, expected_what: str,
                         f"({' and '.join(diff)}): {got.describe()} vs {expected.describe()}")
 
 
+def embedding(old: StateLayout, new: StateLayout) -> list[int | None]:
+    """Where each entry of ``new`` lies in ``old``, components matched by name: for each
+    index of ``new``, the index of ``old`` it continues, or ``None`` where ``new`` has an
+    entry ``old`` lacks (a component only ``new`` has, or the tail of one that grew).
+
+    This is how trained networks are carried onto a layout that gained entries (a joint
+    actuated on top of the old ones, appended to ``joint_pos``, ``joint_vel`` and
+    ``prev_action``); order may differ, entries may be added, none may be lost.
+
+    Raises:
+        UserError: a component of ``old`` is missing from ``new`` or smaller there.
+    """
+    where = old.slices()
+    sizes = dict(new.components)
+    for name, size in old.components:
+        if sizes.get(name, 0) < size:
+            raise UserError(f"layout component {name}[{size}] is missing from or smaller in "
+                            f"the new layout ({new.describe()})")
+    out: list[int | None] = []
+    for name, size in new.components:
+        start = where[name].start if name in where else 0
+        kept = where[name].stop - start if name in where else 0
+        out += [start + i if i < kept else None for i in range(size)]
+    return out
+
+
 def require_runs_match(task: Task, simulator: str, policy_run: PolicyRun | None = None,
                        dynamics_run: DynamicsRun | None = None) -> None:
     """Refuse a policy run or a model run whose recorded layout differs from the task of

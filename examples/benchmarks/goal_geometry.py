@@ -2,8 +2,9 @@
 
 A box resting on a face of a level palm can take any yaw but no tilt; pitching the palm
 (the hand's wrist flexion, +-0.785 rad, docs/rh8d-facts) adds tilts about one horizontal
-axis. A goal farther than the success tolerance from every such pose can only be reached
-with the object held off its face by the fingers. This script draws goals from a
+axis; actuating wrist adduction too (``wrist_adduction``, the "about xy" rows) tilts it
+about both. A goal farther than the success tolerance from every such pose can only be
+reached with the object held off its face by the fingers. This script draws goals from a
 task's goal families and prints, for each, the share within a few distances of the
 nearest flat-on-the-palm pose, with a level palm and with the wrist's pitch.
 
@@ -35,25 +36,40 @@ WRIST_RANGE = 0.7854
 DISTANCES = (0.1, 0.2, 0.3)
 
 
-def distance_to_flat(q: torch.Tensor, wrist_range: float, axis: str,
-                     pitches: int = 181) -> torch.Tensor:
-    """``[n]``: angle (rad) from each orientation ``q`` ``[n, 4]`` to the nearest pose
-    with a face of the box flat on a palm pitched by at most ``wrist_range`` about the
-    world's horizontal ``axis`` (``"x"`` or ``"y"``)."""
-    q = q.to(torch.float64)
-    n = q.shape[0]
-    eye = torch.eye(3, dtype=torch.float64)
-    normals = torch.stack([quat.rotate(q, eye[i].expand(n, 3)) for i in range(3)], dim=1)
-    faces = torch.cat([normals, -normals], dim=1)  # [n, 6, 3] outward face normals
+def _palm_down(wrist_range: float, axis: str, pitches: int) -> torch.Tensor:
+    """``[p, 3]``: the palm's down direction ``rot(-z)`` over a grid of wrist angles
+    about ``axis``: ``"x"``, ``"y"`` or ``"xy"`` (adduction about x after flexion about
+    y, both within the range: the hand with ``wrist_adduction`` actuated)."""
     t = torch.linspace(-wrist_range, wrist_range, pitches if wrist_range > 0 else 1,
                        dtype=torch.float64)
-    zeros = torch.zeros_like(t)
-    if axis == "x":  # rot_x(t) (-z) = (0, sin t, -cos t)
-        down = torch.stack([zeros, torch.sin(t), -torch.cos(t)], dim=1)
-    else:  # rot_y(t) (-z) = (-sin t, 0, -cos t)
-        down = torch.stack([-torch.sin(t), zeros, -torch.cos(t)], dim=1)
-    cos = torch.einsum("nfk,pk->nfp", faces, down).clamp(-1.0, 1.0)
-    return torch.acos(cos.amax(dim=(1, 2)))
+    if axis == "xy":
+        flex, add = (g.flatten() for g in torch.meshgrid(t, t, indexing="ij"))
+    else:
+        flex = t if axis == "y" else torch.zeros_like(t)
+        add = t if axis == "x" else torch.zeros_like(t)
+    # rot_x(add) rot_y(flex) (-z) = (-sin f, cos f sin a, -cos f cos a)
+    return torch.stack([-torch.sin(flex), torch.cos(flex) * torch.sin(add),
+                        -torch.cos(flex) * torch.cos(add)], dim=1)
+
+
+def distance_to_flat(q: torch.Tensor, wrist_range: float, axis: str,
+                     pitches: int = 181, chunk: int = 4096) -> torch.Tensor:
+    """``[n]``: angle (rad) from each orientation ``q`` ``[n, 4]`` to the nearest pose
+    with a face of the box flat on a palm tilted by at most ``wrist_range`` about the
+    world's horizontal ``axis`` (``"x"``, ``"y"``, or ``"xy"`` for both; the grid is
+    ``pitches`` a side, coarser for ``"xy"``)."""
+    q = q.to(torch.float64)
+    down = _palm_down(wrist_range, axis, pitches if axis != "xy" else min(pitches, 41))
+    eye = torch.eye(3, dtype=torch.float64)
+    out = []
+    for part in q.split(chunk):
+        n = part.shape[0]
+        normals = torch.stack([quat.rotate(part, eye[i].expand(n, 3)) for i in range(3)],
+                              dim=1)
+        faces = torch.cat([normals, -normals], dim=1)  # [n, 6, 3] outward face normals
+        cos = torch.einsum("nfk,pk->nfp", faces, down).clamp(-1.0, 1.0)
+        out.append(torch.acos(cos.amax(dim=(1, 2))))
+    return torch.cat(out)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     for mode in ("any", "isaacgymenvs"):
         q = sample_goal_family(mode, args.samples, torch.Generator().manual_seed(args.seed))
         rows = [("level", 0.0, "x")] + [(f"pitch +-{WRIST_RANGE:.2f} about {a}",
-                                         WRIST_RANGE, a) for a in ("x", "y")]
+                                         WRIST_RANGE, a) for a in ("x", "y", "xy")]
         for label, reach, axis in rows:
             d = distance_to_flat(q, reach, axis)
             shares = " ".join(f"{float((d <= x).double().mean()):<8.3f}" for x in DISTANCES)

@@ -80,7 +80,8 @@ def _tree() -> dict[str, list[rh8d.Joint]]:
 
 
 def _body(joint: rh8d.Joint, links: dict[str, rh8d.Link],
-          children: dict[str, list[rh8d.Joint]], depth: int) -> list[str]:
+          children: dict[str, list[rh8d.Joint]], depth: int,
+          fixed: tuple[str, ...]) -> list[str]:
     pad = "  " * depth
     link = links[joint.child]
     out = [f'{pad}<body name="{link.name}" pos="{_vec(joint.xyz)}" '
@@ -88,20 +89,21 @@ def _body(joint: rh8d.Joint, links: dict[str, rh8d.Link],
     if link.mass > 0:
         out.append(f'{pad}  <inertial pos="{_vec(link.com)}" mass="{_num(link.mass)}" '
                    f'diaginertia="{_vec(link.inertia)}"/>')
-    if joint.kind == "revolute" and joint.name not in rh8d.FIXED_JOINTS:
+    if joint.kind == "revolute" and joint.name not in fixed:
         out.append(f'{pad}  <joint name="{joint.name}" type="hinge" axis="{_vec(joint.axis)}" '
                    f'range="{_num(joint.lower)} {_num(joint.upper)}" '
                    f'damping="{_num(joint.damping)}"/>')
     for shape in link.shapes:
         out.append(f"{pad}  {_geom(shape, link.colour)}")
     for child in children.get(link.name, []):
-        out += _body(child, links, children, depth + 1)
+        out += _body(child, links, children, depth + 1, fixed)
     out.append(f"{pad}</body>")
     return out
 
 
-def mjcf_text() -> str:
-    """The MJCF of the mounted RH8D right hand (deterministic: same table, same text)."""
+def mjcf_text(wrist_adduction: bool = False) -> str:
+    """The MJCF of the mounted RH8D right hand (deterministic: same table, same text):
+    the paper's, or with wrist adduction a hinge too (not written to the repository)."""
     links = {link.name: link for link in rh8d.LINKS}
     children = _tree()
     mount_quat = xyzw_to_wxyz(rh8d.MOUNT_QUAT)
@@ -123,7 +125,7 @@ def mjcf_text() -> str:
               f'    <body name="{BASE_BODY}" pos="{_vec(rh8d.MOUNT_POSITION)}" '
               f'quat="{_vec(mount_quat)}">']
     for joint in children["world"]:
-        lines += _body(joint, links, children, 3)
+        lines += _body(joint, links, children, 3, rh8d.held_joints(wrist_adduction))
     lines += ["    </body>", "  </worldbody>", "</mujoco>"]
     return "\n".join(lines) + "\n"
 

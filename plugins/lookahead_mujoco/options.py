@@ -95,10 +95,11 @@ class MuJoCoOptions(HandOptions):
     )
     wrist_kp: float = Field(
         200.0, gt=0, description="Stiffness (N m/rad) of the wrist flexion servo (it carries "
-        "the palm and the fingers).",
+        "the palm and the fingers), and of wrist adduction's when it is actuated.",
     )
     wrist_kv: float = Field(
-        4.0, ge=0, description="Damping (N m s/rad) of the wrist flexion servo: about 2.6 "
+        4.0, ge=0, description="Damping (N m s/rad) of the wrist flexion servo (and of "
+        "adduction's when actuated): about 2.6 "
         "times critical for the wrist's reflected inertia, so that the palm does not overshoot "
         "its ramp after each reversal (at 1.0, 0.65 of critical, MuJoCo dropped the cube 4x "
         "as often as PyBullet under fresh random actions; at 4.0 1.5x: docs/simulator.md, "

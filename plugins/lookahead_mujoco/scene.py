@@ -37,7 +37,7 @@ from lookahead_rh8d import objects, rh8d
 from lookahead_rh8d.actuation import TENDONS, UNDER_POSITION_JOINTS
 from lookahead_rh8d.synergy import AdaptiveSynergy
 
-from .mjcf import hand_mjcf_path
+from .mjcf import hand_mjcf_path, mjcf_text
 from .options import MuJoCoOptions
 
 #: Name of the object's body (and its free joint).
@@ -68,12 +68,14 @@ class Scene:
     Attributes:
         model: the compiled ``MjModel``.
         geometry: the object's shared geometry.
-        qpos: qpos addresses of the 17 actuated joints, in state order.
+        qpos: qpos addresses of the actuated joints (17, or 18 with wrist adduction),
+            in state order.
         dof: their qvel addresses.
         obj_qpos: qpos address of the object's free joint (position, then ``w x y z``).
         obj_dof: its qvel address (linear velocity in the world frame, then angular in
             the body frame).
-        servo_joints: indices (into the 17) of the servo-driven joints, in action order.
+        servo_joints: indices (into the actuated joints) of the servo-driven joints, in
+            action order.
         servo_act: act addresses of their servos' setpoints.
         num_tendons: tendon actuators (after the servos in ``ctrl``).
         synergy: the tendon law (under actuation) or ``None``.
@@ -183,7 +185,7 @@ def _feedforward(spec: mujoco.MjSpec, joint: str, force: float, vmax: float) -> 
 
 def _servo_gains(o: MuJoCoOptions, joint: str) -> tuple[float, float, float]:
     """``(kp, kv, force limit)`` of the servo on ``joint`` as the options give them."""
-    if joint == "wrist_flexion":
+    if joint in ("wrist_flexion", rh8d.WRIST_ADDUCTION):
         return o.wrist_kp, o.wrist_kv, o.wrist_force
     return o.position_kp, o.position_kv, o.finger_force
 
@@ -260,7 +262,9 @@ def _tendon_actuator(spec: mujoco.MjSpec, t: int, synergy: AdaptiveSynergy,
 def build_model(options: MuJoCoOptions) -> Scene:
     """The scene's compiled model for these options (object, actuation, physics)."""
     o = options
-    spec = mujoco.MjSpec.from_file(str(hand_mjcf_path()))
+    actuated = o.actuated_joints
+    spec = mujoco.MjSpec.from_string(mjcf_text(True)) if o.wrist_adduction else \
+        mujoco.MjSpec.from_file(str(hand_mjcf_path()))
     opt = spec.option
     opt.timestep = o.timestep
     opt.integrator = _INTEGRATORS[o.integrator]
@@ -274,7 +278,7 @@ def build_model(options: MuJoCoOptions) -> Scene:
     tendon_joints = {n for t in TENDONS for n in t} if under else set()
     synergy = synergy_of(o) if under else None
     for joint in spec.joints:
-        if joint.name not in rh8d.ACTUATED_JOINTS:
+        if joint.name not in actuated:
             continue
         joint.armature = o.armature
         joint.solref_limit = [max(o.limit_timeconst, 2.0 * o.timestep), 1.0]
@@ -292,10 +296,10 @@ def build_model(options: MuJoCoOptions) -> Scene:
                 body.gravcomp = 1.0
     geo = objects.geometry(o.object, o.density, o.size)
     _add_object(spec, o, geo)
-    lower, upper = rh8d.joint_limits()
-    servo_names = UNDER_POSITION_JOINTS if under else rh8d.ACTUATED_JOINTS
+    lower, upper = rh8d.joint_limits(actuated)
+    servo_names = UNDER_POSITION_JOINTS if under else actuated
     for name in servo_names:
-        k = rh8d.ACTUATED_JOINTS.index(name)
+        k = actuated.index(name)
         kp, kv, force = _servo_gains(o, name)
         _servo(spec, name, kp, kv, force, o.max_joint_velocity, lower[k], upper[k],
                o.servo_dampratio)
@@ -313,8 +317,8 @@ def build_model(options: MuJoCoOptions) -> Scene:
         for name in servo_names:
             _feedforward(spec, name, _servo_gains(o, name)[2], o.max_joint_velocity)
     model = spec.compile()
-    qpos = np.array([model.joint(n).qposadr[0] for n in rh8d.ACTUATED_JOINTS])
-    dof = np.array([model.joint(n).dofadr[0] for n in rh8d.ACTUATED_JOINTS])
+    qpos = np.array([model.joint(n).qposadr[0] for n in actuated])
+    dof = np.array([model.joint(n).dofadr[0] for n in actuated])
     servo_act = np.array([model.actuator_actadr[model.actuator(n).id] for n in servo_names])
     feedforward, lag = _feedforward_and_lag(model, list(servo_names), o.velocity_feedforward)
     tendon_act = np.zeros(0, dtype=int)
@@ -323,6 +327,6 @@ def build_model(options: MuJoCoOptions) -> Scene:
                                for t in range(len(TENDONS))])
     return Scene(model, geo, qpos, dof, int(model.joint(OBJECT).qposadr[0]),
                  int(model.joint(OBJECT).dofadr[0]),
-                 np.array([rh8d.ACTUATED_JOINTS.index(n) for n in servo_names]),
+                 np.array([actuated.index(n) for n in servo_names]),
                  servo_act, len(TENDONS) if under else 0, synergy, feedforward, lag,
                  tendon_act, np.array(rates))

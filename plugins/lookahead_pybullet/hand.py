@@ -3,7 +3,8 @@
 The hand's base is placed so that the centre of the palm's surface is the world origin:
 x runs from the wrist toward the fingertips, y toward the little finger, z up. Wrist
 rotation and wrist adduction are fixed (or held at 0 by their motors, ``wrist:
-locked``); the other 17 joints are actuated, either each by position (``full``) or as the
+locked``; with ``wrist_adduction`` that joint is actuated by position too, an 18th); the
+other 17 joints are actuated, either each by position (``full``) or as the
 real hand (``under``): wrist flexion and thumb abduction by position, the four tendons
 through :class:`~lookahead_rh8d.synergy.AdaptiveSynergy`.
 """
@@ -75,15 +76,15 @@ class HandSim:
             numSubSteps=0, deterministicOverlappingPairs=1, physicsClientId=cid,
         )
         flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_MERGE_FIXED_LINKS
-        if o.wrist == "fixed":
-            hand_urdf = rh8d.fixed_wrist_path(hand_urdf)
+        if o.wrist == "fixed" and not o.wrist_adduction:
+            hand_urdf = rh8d.fixed_wrist_path(hand_urdf)  # else wrist rotation held by its motor
         with quiet_stdout():
             self.hand = pb.loadURDF(str(hand_urdf), MOUNT_POSITION, MOUNT_QUAT,
                                     useFixedBase=True, flags=flags, physicsClientId=cid)
         index = {pb.getJointInfo(self.hand, j, physicsClientId=cid)[1].decode(): j
                  for j in range(pb.getNumJoints(self.hand, physicsClientId=cid))}
-        self.joints = [index[n] for n in rh8d.ACTUATED_JOINTS]
-        lower, upper = rh8d.joint_limits()
+        self.joints = [index[n] for n in o.actuated_joints]
+        lower, upper = rh8d.joint_limits(o.actuated_joints)
         self.lower = np.asarray(lower)
         self.upper = np.asarray(upper)
         self._setup_dynamics(index)
@@ -107,7 +108,7 @@ class HandSim:
     def _setup_motors(self, index: dict[str, int]) -> None:
         """Hold the fixed wrist joints; set the position and tendon motors' limits."""
         o, cid, hand = self.options, self.cid, self.hand
-        fixed = [index[n] for n in rh8d.FIXED_JOINTS if n in index]
+        fixed = [index[n] for n in rh8d.held_joints(o.wrist_adduction) if n in index]
         if fixed:
             pb.setJointMotorControlArray(
                 hand, fixed, pb.POSITION_CONTROL, targetPositions=[0.0] * len(fixed),
@@ -130,8 +131,9 @@ class HandSim:
         self.pos_joints = [self.joints[i] for i in self.pos_local]
         lo, hi = self.lower[self.pos_local], self.upper[self.pos_local]
         self._mid, self._half = (lo + hi) / 2.0, (hi - lo) / 2.0
-        self._forces = [o.wrist_force if self.joints[i] == index["wrist_flexion"]
-                        else o.finger_force for i in self.pos_local]
+        wrist = {index[n] for n in ("wrist_flexion", rh8d.WRIST_ADDUCTION) if n in index}
+        self._forces = [o.wrist_force if self.joints[i] in wrist else o.finger_force
+                        for i in self.pos_local]
         self._kp = [o.position_gain] * len(self.pos_joints)
         self._kd = [o.velocity_gain] * len(self.pos_joints)
         # A velocity limit set once per motor persists through the array calls later on.

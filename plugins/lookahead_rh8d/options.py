@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from lookahead_cli.config import Options
 from lookahead_cli.task.inhand import InHandTaskOptions
+
+from . import rh8d
 
 
 class HandOptions(Options):
@@ -20,6 +22,14 @@ class HandOptions(Options):
     actuation: Literal["full", "under"] = Field(
         "full", description="full: 17 position-controlled joints, 17 actions; under: the real "
         "hand's 6 actuators (wrist flexion, thumb abduction, 4 tendons), 6 actions.",
+    )
+    wrist_adduction: bool = Field(
+        False, description="Also actuate wrist adduction (the palm's roll about the "
+        "wrist-to-fingertip axis, +-0.785 rad, facts' joint7) by position, as an 18th joint "
+        "appended last to joint_pos, joint_vel and the actions. The paper fixes it (False); "
+        "the real hand has it. With both wrist axes every uniform goal can be matched with "
+        "the object lying on the palm (examples/benchmarks/goal_geometry.py). Full "
+        "actuation only.",
     )
     density: float = Field(
         1.0, gt=0, description="Object density multiplier of the nominal 500 kg/m^3 "
@@ -94,6 +104,18 @@ class HandOptions(Options):
     task: InHandTaskOptions = Field(
         default_factory=InHandTaskOptions, description="Reward scales and episode rules."
     )
+
+    @model_validator(mode="after")
+    def _check_wrist(self) -> HandOptions:
+        if self.wrist_adduction and self.actuation != "full":
+            raise ValueError("wrist_adduction needs actuation: full (the under-actuated hand "
+                             "keeps the paper's 6 actuators)")
+        return self
+
+    @property
+    def actuated_joints(self) -> tuple[str, ...]:
+        """The joints these options actuate, in state order."""
+        return rh8d.actuated_joints(self.wrist_adduction)
 
     @property
     def control_dt(self) -> float:

@@ -133,6 +133,20 @@ JOINTS: tuple[Joint, ...] = (
 FIXED_JOINTS: tuple[str, ...] = ("wrist_rotation", "wrist_adduction")
 #: The 17 actuated joints, in state order.
 ACTUATED_JOINTS: tuple[str, ...] = tuple(j.name for j in JOINTS if j.name not in FIXED_JOINTS)
+#: The second wrist axis (palm roll), fixed by the paper, actuated on request.
+WRIST_ADDUCTION = "wrist_adduction"
+
+
+def actuated_joints(wrist_adduction: bool = False) -> tuple[str, ...]:
+    """The actuated joints in state order: the paper's 17, then wrist adduction when it
+    is actuated too (appended last, so the first 17 keep their places)."""
+    return ACTUATED_JOINTS + ((WRIST_ADDUCTION,) if wrist_adduction else ())
+
+
+def held_joints(wrist_adduction: bool = False) -> tuple[str, ...]:
+    """The wrist joints held at 0: both of :data:`FIXED_JOINTS`, or wrist rotation alone
+    when adduction is actuated."""
+    return tuple(n for n in FIXED_JOINTS if not (wrist_adduction and n == WRIST_ADDUCTION))
 #: Prefix of each finger's links.
 FINGERS: tuple[str, ...] = ("T", "I", "M", "R", "L")
 

@@ -196,3 +196,25 @@ def test_a_run_that_ends_by_an_exception_is_marked_failed(tmp_path):
             stopped.write_manifest("running")
             raise KeyboardInterrupt
     assert json.loads((tmp_path / "s" / "manifest.json").read_text())["status"] == "running"
+
+
+def test_embedding_places_each_old_entry_by_component_name() -> None:
+    from lookahead_cli.layouts import embedding
+
+    old = StateLayout((("joint_pos", 2), ("object_pos", 1), ("prev_action", 2)))
+    grown = StateLayout((("joint_pos", 3), ("object_pos", 1), ("extra", 1),
+                         ("prev_action", 3)))
+    assert embedding(old, grown) == [0, 1, None, 2, None, 3, 4, None]
+    reordered = StateLayout((("prev_action", 2), ("joint_pos", 2), ("object_pos", 1)))
+    assert embedding(old, reordered) == [3, 4, 0, 1, 2]
+    assert embedding(old, old) == [0, 1, 2, 3, 4]
+
+
+def test_embedding_refuses_a_layout_that_loses_entries() -> None:
+    from lookahead_cli.layouts import embedding
+
+    old = StateLayout((("joint_pos", 2), ("object_pos", 1)))
+    with pytest.raises(UserError, match=r"object_pos\[1\] is missing"):
+        embedding(old, StateLayout((("joint_pos", 2),)))
+    with pytest.raises(UserError, match=r"joint_pos\[2\] is missing from or smaller"):
+        embedding(old, StateLayout((("joint_pos", 1), ("object_pos", 1))))

@@ -146,6 +146,8 @@ def test_goal_geometry_measures_how_many_goals_a_flat_box_can_match():
     level, pitched = rows[("any", False, "x")], rows[("any", True, "y")]
     # pitching the palm can only bring more goals within reach of a flat pose
     assert level["share_within"]["0.1"] < pitched["share_within"]["0.1"]
+    # both wrist axes reach every face-down pose (the cube's faces are 90 degrees apart)
+    assert rows[("any", True, "xy")]["share_within"]["0.1"] > 0.99
     assert 0.0 < level["mean"] < 1.0
 
 
@@ -171,6 +173,12 @@ def test_goal_geometry_distance_to_a_flat_pose():
     assert d(tilted, 0.5, "x") < 1e-3  # a palm pitched about x takes the tilt
     assert d(tilted, 0.5, "y") == pytest.approx(0.3, abs=1e-6)  # about y it cannot
     assert d(on_edge, 0.0, "x") == pytest.approx(math.pi / 4, abs=1e-6)
+    # tilted about both axes: only a palm that pitches and rolls (wrist adduction) takes it
+    y = torch.tensor([[0.0, 1.0, 0.0]])
+    both = quat.multiply(quat.from_axis_angle(x, torch.tensor([0.3])),
+                         quat.multiply(quat.from_axis_angle(y, torch.tensor([0.4])), yawed))
+    assert d(both, 0.5, "xy") < 0.02  # the 41 x 41 grid's spacing is 0.025 rad
+    assert d(both, 0.5, "x") > 0.2 and d(both, 0.5, "y") > 0.2
 
 
 def test_tilt_axes_refuses_a_missing_checkpoint_in_one_line():

@@ -1,0 +1,106 @@
+"""Carry a trained ppo policy onto a hand with more joints, to warm-start training there.
+
+``train-policy --init-from`` refuses a run whose layout differs from the task's. When the
+new task only adds entries (``--set wrist_adduction=true`` appends a joint to
+``joint_pos``, ``joint_vel`` and ``prev_action``, and an action), this script writes a
+run directory that ``--init-from`` accepts: the source checkpoint's networks widened
+(``lookahead_ppo.widen``: old inputs and actions keep their weights, new inputs get zero
+weights, new actions start at mid-range), the new layout, and the source config with the
+new simulator options. The widened policy acts as the source did, the new joints held
+at mid-range, until training moves them.
+
+    python examples/tools/widen_policy.py RUN --out runs/widened \\
+        [--checkpoint last] --set wrist_adduction=true
+    lookahead train-policy --config RUN/config.yaml --set sim.options.wrist_adduction=true \\
+        --init-from runs/widened ...
+
+The observation of the in-hand task is ``state ++ goal ++ goal difference``
+(``InHandTask.observe``); the script refuses other tasks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import sys
+from pathlib import Path
+
+import torch
+import yaml
+
+from lookahead_cli import layouts, registry
+from lookahead_cli.artifacts import read_run_config
+from lookahead_cli.config import deep_merge, nest, parse_set
+from lookahead_cli.errors import UserError
+from lookahead_cli.training import find_resume_checkpoint
+
+#: What ``InHandTask.observe`` appends to the state: the goal and the goal difference.
+OBS_TAIL = 8
+
+
+def observation_map(old: layouts.FullLayout, new: layouts.FullLayout) -> list[int | None]:
+    """For each entry of the new task's observation, the old observation's entry it is."""
+    state = layouts.embedding(old.state, new.state)
+    return state + [old.state.size + i for i in range(OBS_TAIL)]
+
+
+def action_map(old_size: int, new_size: int) -> list[int | None]:
+    """Old actions first, in order; the new ones after them."""
+    if new_size < old_size:
+        raise UserError(f"the new task has {new_size} actions, fewer than the run's {old_size}")
+    return [i if i < old_size else None for i in range(new_size)]
+
+
+def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path) -> layouts.FullLayout:
+    """Write ``out`` (config.yaml, layout.json, policy/) from ``run``'s checkpoint widened
+    to the task ``sets`` (simulator options) make; returns the new layout."""
+    from lookahead_ppo import checkpoint as ckpt
+    from lookahead_ppo.widen import widen
+
+    config = read_run_config(run)
+    source = find_resume_checkpoint(run) if checkpoint == "last" else \
+        run / "checkpoints" / checkpoint
+    if not source.is_dir():
+        raise UserError(f"{run} has no checkpoint {checkpoint!r}")
+    old = layouts.read_run_layout(run)
+    if old is None or old.task != "InHandTask":
+        raise UserError(f"{run}: needs a layout.json of the in-hand task")
+    options = copy.deepcopy(config["sim"]["options"])
+    for item in sets:
+        parts, value = parse_set(item)
+        options = deep_merge(options, nest(parts, value))
+    sim = registry.load("simulator", config["sim"]["name"])
+    task = sim.make_task(sim.Options.model_validate(options))
+    new = layouts.FullLayout.of_task(task, config["sim"]["name"])
+    if new.task != "InHandTask" or task.obs_size != new.state.size + OBS_TAIL:
+        raise UserError("the new task is not the in-hand task")
+    model, ppo_options, _meta = ckpt.read_policy(source, torch.device("cpu"))
+    wide = widen(model, ppo_options, observation_map(old, new),
+                 action_map(int(old.action_size or 0), int(task.action_size)))
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt.write_directory(out / "policy", ckpt.policy_files(wide, ppo_options))
+    layouts.write_run_layout(out, new)
+    config["sim"]["options"] = options
+    (out / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    return new
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path, help="a train-policy run directory (ppo)")
+    parser.add_argument("--checkpoint", default="last", help="checkpoint under RUN/checkpoints")
+    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                        help="simulator option of the new task (repeatable)")
+    parser.add_argument("--out", type=Path, required=True, help="directory to write")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    try:
+        new = widen_run(args.run, args.checkpoint, args.sets, args.out)
+    except UserError as exc:
+        parser.error(str(exc))
+    print(f"wrote {args.out}: {new.describe()}", file=sys.stdout)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

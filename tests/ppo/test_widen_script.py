@@ -1,0 +1,49 @@
+"""examples/tools/widen_policy.py: a shipped 17-joint policy carried onto the hand with
+wrist adduction actuated, then trained on from there with ``--init-from``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from lookahead_cli.cli import app
+
+ROOT = Path(__file__).resolve().parents[2]
+RUN = ROOT / "examples" / "training" / "cube-roll-mujoco"
+runner = CliRunner()
+
+TINY = ["--sim", "mujoco", "--steps", "64", "--num-envs", "2",
+        "--set", "policy.options.horizon_length=16", "--set", "policy.options.num_minibatches=1",
+        "--set", "policy.options.mini_epochs=1", "--set", "curriculum.enabled=false"]
+
+
+def test_a_widened_policy_warm_starts_the_18_joint_hand(tmp_path):
+    out = subprocess.run([sys.executable, str(ROOT / "examples" / "tools" / "widen_policy.py"),
+                          str(RUN), "--set", "wrist_adduction=true", "--out",
+                          str(tmp_path / "wide")], cwd=ROOT, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    layout = json.loads((tmp_path / "wide" / "layout.json").read_text())
+    assert layout["action_size"] == 18
+    config = ["--config", str(RUN / "config.yaml"), "--set", "sim.options.wrist_adduction=true"]
+    refused = runner.invoke(app, ["train-policy", *config, *TINY, "--init-from", str(RUN),
+                                  "--run-dir", str(tmp_path / "refused")])
+    assert refused.exit_code != 0 and "layout" in refused.output
+    result = runner.invoke(app, ["train-policy", *config, *TINY, "--init-from",
+                                 str(tmp_path / "wide"), "--run-dir", str(tmp_path / "run")])
+    assert result.exit_code == 0, result.output
+    trained = json.loads((tmp_path / "run" / "layout.json").read_text())
+    assert trained["action_size"] == 18
+
+
+def test_widening_onto_a_task_that_loses_entries_is_one_line(tmp_path):
+    out = subprocess.run([sys.executable, str(ROOT / "examples" / "tools" / "widen_policy.py"),
+                          str(RUN), "--set", "task.include_angular_velocity=false", "--out",
+                          str(tmp_path / "w")], cwd=ROOT, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 2
+    assert "object_angvel[3] is missing" in out.stderr and "Traceback" not in out.stderr
