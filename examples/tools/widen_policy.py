@@ -27,11 +27,13 @@ from pathlib import Path
 
 import torch
 import yaml
+from pydantic import ValidationError
 
 from lookahead_cli import layouts, registry
 from lookahead_cli.artifacts import read_run_config
-from lookahead_cli.config import deep_merge, nest, parse_set
+from lookahead_cli.config import deep_merge, format_validation_error, nest, parse_set
 from lookahead_cli.errors import UserError
+from lookahead_cli.runs import require_run_dir
 from lookahead_cli.training import find_resume_checkpoint
 
 #: What ``InHandTask.observe`` appends to the state: the goal and the goal difference.
@@ -57,7 +59,7 @@ def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path) -> layouts
     from lookahead_ppo import checkpoint as ckpt
     from lookahead_ppo.widen import widen
 
-    config = read_run_config(run)
+    config = read_run_config(require_run_dir(run, "RUN"))
     source = find_resume_checkpoint(run) if checkpoint == "last" else \
         run / "checkpoints" / checkpoint
     if not source.is_dir():
@@ -70,7 +72,11 @@ def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path) -> layouts
         parts, value = parse_set(item)
         options = deep_merge(options, nest(parts, value))
     sim = registry.load("simulator", config["sim"]["name"])
-    task = sim.make_task(sim.Options.model_validate(options))
+    try:
+        sim_options = sim.Options.model_validate(options)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, "sim.options")) from exc
+    task = sim.make_task(sim_options)
     new = layouts.FullLayout.of_task(task, config["sim"]["name"])
     if new.task != "InHandTask" or task.obs_size != new.state.size + OBS_TAIL:
         raise UserError("the new task is not the in-hand task")

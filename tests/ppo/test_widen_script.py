@@ -47,3 +47,13 @@ def test_widening_onto_a_task_that_loses_entries_is_one_line(tmp_path):
                          timeout=300)
     assert out.returncode == 2
     assert "object_angvel[3] is missing" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_missing_run_or_a_wrong_option_is_one_line(tmp_path):
+    script = str(ROOT / "examples" / "tools" / "widen_policy.py")
+    for args, expected in (([str(tmp_path / "nowhere")], "run directory not found"),
+                           ([str(RUN), "--set", "bogus=1"], "bogus")):
+        out = subprocess.run([sys.executable, script, *args, "--out", str(tmp_path / "w")],
+                             cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert out.returncode == 2 and expected in out.stderr
+        assert "Traceback" not in out.stderr
