@@ -60,7 +60,7 @@ def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path) -> layouts
     from lookahead_ppo.widen import widen
 
     config = read_run_config(require_run_dir(run, "RUN"))
-    source = find_resume_checkpoint(run) if checkpoint == "last" else \
+    source = find_resume_checkpoint(run, "RUN") if checkpoint == "last" else \
         run / "checkpoints" / checkpoint
     if not source.is_dir():
         raise UserError(f"{run} has no checkpoint {checkpoint!r}")
