@@ -185,7 +185,7 @@ def _feedforward(spec: mujoco.MjSpec, joint: str, force: float, vmax: float) -> 
 
 def _servo_gains(o: MuJoCoOptions, joint: str) -> tuple[float, float, float]:
     """``(kp, kv, force limit)`` of the servo on ``joint`` as the options give them."""
-    if joint in ("wrist_flexion", rh8d.WRIST_ADDUCTION):
+    if joint in rh8d.WRIST_SERVOS:
         return o.wrist_kp, o.wrist_kv, o.wrist_force
     return o.position_kp, o.position_kv, o.finger_force
 

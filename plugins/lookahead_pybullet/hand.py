@@ -131,7 +131,7 @@ class HandSim:
         self.pos_joints = [self.joints[i] for i in self.pos_local]
         lo, hi = self.lower[self.pos_local], self.upper[self.pos_local]
         self._mid, self._half = (lo + hi) / 2.0, (hi - lo) / 2.0
-        wrist = {index[n] for n in ("wrist_flexion", rh8d.WRIST_ADDUCTION) if n in index}
+        wrist = {index[n] for n in rh8d.WRIST_SERVOS if n in index}
         self._forces = [o.wrist_force if self.joints[i] in wrist else o.finger_force
                         for i in self.pos_local]
         self._kp = [o.position_gain] * len(self.pos_joints)

@@ -135,6 +135,8 @@ FIXED_JOINTS: tuple[str, ...] = ("wrist_rotation", "wrist_adduction")
 ACTUATED_JOINTS: tuple[str, ...] = tuple(j.name for j in JOINTS if j.name not in FIXED_JOINTS)
 #: The second wrist axis (palm roll), fixed by the paper, actuated on request.
 WRIST_ADDUCTION = "wrist_adduction"
+#: Joints driven with the wrist's servo gains and force limit (they carry the palm).
+WRIST_SERVOS: tuple[str, ...] = ("wrist_flexion", WRIST_ADDUCTION)
 
 
 def actuated_joints(wrist_adduction: bool = False) -> tuple[str, ...]:
