@@ -188,3 +188,57 @@ def test_tilt_axes_refuses_a_missing_checkpoint_in_one_line():
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert "has no checkpoint 'step_000000000001'" in out.stderr
+
+
+def _load_script(name: str):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_goal_progress_follows_the_first_goal_of_every_copy():
+    run = ROOT / "examples" / "training" / "cube-adduction-mujoco"
+    *_, data = _run("goal_progress.py", str(run), "--num-envs", "3",
+                    "--set", "task.max_episode_steps=40")
+    assert data["copies"] == 3 and data["episode_steps"] == 40
+    steps = [r["step"] for r in data["angle_over_time"]]
+    assert steps == [0, 8, 16, 24, 32, 40]
+    assert data["angle_over_time"][0]["copies"] == 3
+    assert sum(r["copies"] for r in data["by_flip"]) == 3
+    assert 0 <= data["reached"] + data["fell"] <= 3
+    for share in data["within"].values():
+        assert 0.0 <= share <= 1.0
+
+
+def test_goal_progress_classifies_the_face_that_points_down():
+    import math
+
+    import torch
+
+    from lookahead_cli.task import quat
+
+    gp = _load_script("goal_progress")
+    start = quat.identity(5)
+    x, z = torch.tensor([[1.0, 0.0, 0.0]]), torch.tensor([[0.0, 0.0, 1.0]])
+    turn = lambda axis, a: quat.from_axis_angle(axis, torch.tensor([a]))  # noqa: E731
+    goals = torch.cat([
+        turn(z, 2.0),                 # a yaw keeps the face on the palm
+        turn(x, 0.3),                 # a small tilt too
+        turn(x, math.pi / 2),         # a quarter roll brings a side face down
+        turn(x, -math.pi / 2 + 0.2),  # so does one the other way
+        turn(x, math.pi - 0.1),       # a half roll brings the top face down
+    ])
+    assert gp.down_axis(start).tolist() == [5] * 5  # -z points down
+    assert gp.flip_class(start, goals).tolist() == [0, 0, 1, 1, 2]
+
+
+def test_goal_progress_refuses_a_bad_override_in_one_line():
+    run = ROOT / "examples" / "training" / "cube-adduction-mujoco"
+    out = subprocess.run([sys.executable, str(SCRIPTS / "goal_progress.py"), str(run),
+                          "--set", "task.no_such_option=1"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert "no_such_option" in out.stderr
