@@ -11,15 +11,22 @@ fall), the closest approach per copy, and the shares of copies that came within 
 the end without reaching 0.1; one that stalls short of the goal shows closest approaches
 piled up just above the tolerance.
 
+With ``--stage`` the goals are a frozen curriculum level instead (every goal of that
+stage's family between ``--min-angle`` and ``--max-angle``, docs/training.md), e.g. the
+``face_down`` goals a run trained on.
+
     python examples/benchmarks/goal_progress.py RUN [--checkpoint step_000019456000] \\
-        [--num-envs 64] [--set task.goal_mode=vertical]
+        [--num-envs 64] [--set task.goal_mode=vertical] \\
+        [--stage face_down --min-angle 0.2 --max-angle 1.0]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 import torch
@@ -28,8 +35,10 @@ from pydantic import ValidationError
 from lookahead_cli import registry
 from lookahead_cli.artifacts import load_run_checkpoint
 from lookahead_cli.config import deep_merge, format_validation_error, nest, parse_set
+from lookahead_cli.contracts import CurriculumEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
+from lookahead_cli.task.curriculum import GoalCurriculumOptions, Stage
 
 FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 FLIPS = ("same", "quarter", "half")
@@ -60,11 +69,19 @@ def main(argv: list[str] | None = None) -> int:
                         help="checkpoint name under RUN/checkpoints (default: last)")
     parser.add_argument("--num-envs", type=int, default=32, help="copies (one episode each)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--stage", choices=list(get_args(Stage)), default=None,
+                        help="goals from this curriculum stage, frozen (default: the task's)")
+    parser.add_argument("--min-angle", type=float, default=0.2, metavar="RAD",
+                        help="with --stage: the smallest goal angle")
+    parser.add_argument("--max-angle", type=float, default=1.0, metavar="RAD",
+                        help="with --stage: the largest goal angle")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="override a simulator option, e.g. task.goal_mode=vertical")
     args = parser.parse_args(argv)
     if args.num_envs < 1:
         parser.error("--num-envs must be at least 1")
+    if args.stage is not None and not 0 <= args.min_angle < args.max_angle <= math.pi:
+        parser.error("need 0 <= --min-angle < --max-angle <= pi")
     torch.set_num_threads(1)
     try:
         return _measure(args)
@@ -86,6 +103,14 @@ def _measure(args: argparse.Namespace) -> int:
     steps = task.options.max_episode_steps
     tol = task.options.success_tolerance
     env = sim.make_env(sim_options, args.num_envs, args.seed)
+    if args.stage is not None:
+        if not isinstance(env, CurriculumEnv):
+            env.close()
+            raise UserError(f"simulator {run.sim.name!r} has no goal curriculum")
+        # one stage, never promoted: every goal in the band for the whole measurement
+        env.set_curriculum(GoalCurriculumOptions(
+            enabled=True, stages=[args.stage], start_angle=args.max_angle,
+            min_angle=args.min_angle, promote_at=1.0, window=10**9))
     angle = np.full((steps + 1, args.num_envs), np.nan)
     reached_at = np.full(args.num_envs, -1)
     fell_at = np.full(args.num_envs, -1)
@@ -130,6 +155,7 @@ def _measure(args: argparse.Namespace) -> int:
                      "q25": float(q[0]), "median": float(q[1]), "q75": float(q[2])})
     report = {
         "run": str(args.run), "checkpoint": args.checkpoint, "copies": args.num_envs,
+        "goals": args.stage or task.options.goal_mode,
         "episode_steps": steps, "tolerance": tol,
         "reached": int(np.sum(reached_at >= 0)), "fell": int(np.sum(fell_at >= 0)),
         "steps_to_reach_median": float(np.median(reached_at[reached_at >= 0]))

@@ -12,7 +12,9 @@ plus a tilt that widens: it starts from the goals a yaw policy reaches), ``face_
 (a roll onto a neighbouring face, then a yaw), ``roll`` (``tilt``'s goals, scored
 ignoring any turn about the vertical axis: the task's ``goal_metric: tilt``, so that
 rolling the object over, the skill 3-D goals need, is learned without the yaw's
-precision), and ``any`` (a rotation about a uniformly drawn axis; at ``max_angle = pi``
+precision), ``faces`` (the paper's uniform goals, kept to those within ``max_angle`` of
+lying on a face: any face down, any yaw, a tilt that widens; from ``MAX_REST_TILT`` on,
+every uniform goal), and ``any`` (a rotation about a uniformly drawn axis; at ``max_angle = pi``
 this is the paper's uniform goal on SO(3)).
 
 The curriculum's bookkeeping (:class:`GoalCurriculum`) is plain Python, fed with the
@@ -34,7 +36,11 @@ from pydantic import Field, model_validator
 from ..config import Options
 from . import quat
 
-Stage = Literal["yaw", "tilt", "yaw_tilt", "face_down", "roll", "any"]
+Stage = Literal["yaw", "tilt", "yaw_tilt", "face_down", "roll", "faces", "any"]
+
+#: the farthest any orientation lies from one resting on a face of its bounding box
+#: (a body diagonal pointing down: ``arccos(1 / sqrt(3))``)
+MAX_REST_TILT = math.acos(1.0 / math.sqrt(3.0))
 
 
 class GoalCurriculumOptions(Options):
@@ -49,8 +55,10 @@ class GoalCurriculumOptions(Options):
         "(about a horizontal axis of uniform heading), 'yaw_tilt' (a yaw at any angle, "
         "then a tilt of up to max_angle about a horizontal axis), 'face_down' "
         "(a quarter turn onto a neighbouring face, then a yaw), 'roll' (tilt's goals, "
-        "scored ignoring any turn about the vertical axis), 'any' (about a uniform "
-        "axis; uniform on SO(3) once max_angle reaches pi).",
+        "scored ignoring any turn about the vertical axis), 'faces' (uniform goals within "
+        "max_angle of a pose lying on a face, whatever the object's orientation: any "
+        "face down, any yaw; all uniform goals from 0.955 rad on), 'any' (about a "
+        "uniform axis; uniform on SO(3) once max_angle reaches pi).",
     )
     start_angle: float = Field(
         0.4, gt=0, le=math.pi, description="Largest goal distance (rad) at the start of "
@@ -324,6 +332,11 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
     ``face_down``: a quarter turn about one of the object's two most nearly horizontal
     body axes (rolling a resting box onto a neighbouring face), then a yaw with
     ``|d| <= max_angle``;
+    ``faces``: a uniform orientation whose residual tilt (:func:`rest_tilt`) is at most
+    ``max_angle`` and which lies at least ``min_angle`` from ``current`` (the first such
+    of 64 uniform draws; if none is, ``rot_u(t) * resting`` with ``t`` up to
+    ``max_angle``): any face down and any yaw, whatever ``current`` is; exactly the
+    paper's uniform goals once ``max_angle >= MAX_REST_TILT``;
     ``any``: ``rot_u(d) * current`` about a uniform axis ``u``; uniform on SO(3) once
     ``max_angle >= pi``. Angles are drawn in float64, the goal returned in float32.
     """
@@ -351,6 +364,8 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
         quarter = _about(axis, torch.tensor(turn, dtype=torch.float64))
         yaw = (2.0 * u[2] - 1.0) * min(level.max_angle, math.pi)
         rot = quat.multiply(_about(z, yaw), quarter)
+    elif level.stage == "faces":
+        return _near_a_face(cur, level, generator)
     else:
         if level.max_angle >= math.pi:
             return quat.random_uniform(1, generator)[0]
@@ -358,6 +373,28 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
         axis = axis / torch.linalg.vector_norm(axis).clamp_min(1e-12)
         rot = _about(axis, _signed_band(level, generator))
     return quat.normalize(quat.multiply(rot, cur)).float()
+
+
+def rest_tilt(q: torch.Tensor) -> torch.Tensor:
+    """How far (rad) orientations ``q`` ``[..., 4]`` are from resting on a face of their
+    bounding box: the angle between the world's down and the nearest body half-axis
+    (0 lying flat, at most ``MAX_REST_TILT``)."""
+    eye = torch.eye(3, dtype=q.dtype, device=q.device)
+    body = quat.rotate(q[..., None, :].expand(*q.shape[:-1], 3, 4), eye.expand(*q.shape[:-1], 3, 3))
+    return torch.acos(body[..., 2].abs().amax(dim=-1).clamp(max=1.0))
+
+
+def _near_a_face(current: torch.Tensor, level: GoalLevel,
+                 generator: torch.Generator | None, tries: int = 64) -> torch.Tensor:
+    """The ``faces`` stage's goal for an object at ``current`` (float64 ``[4]``)."""
+    draws = quat.random_uniform(tries, generator, dtype=torch.float64)
+    ok = rest_tilt(draws) <= level.max_angle
+    ok &= quat.rotation_distance(current.expand(tries, 4), draws) >= level.min_angle
+    if bool(ok.any()):
+        return draws[int(torch.nonzero(ok)[0])].float()
+    u = torch.rand(1, generator=generator, dtype=torch.float64)
+    tilt = _about(_horizontal_axis(level, generator), u[0] * min(level.max_angle, math.pi))
+    return quat.normalize(quat.multiply(tilt, resting_orientation(generator).double())).float()
 
 
 def resting_orientation(generator: torch.Generator | None = None) -> torch.Tensor:
