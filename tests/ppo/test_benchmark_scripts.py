@@ -242,3 +242,15 @@ def test_goal_progress_refuses_a_bad_override_in_one_line():
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert "no_such_option" in out.stderr
+
+
+def test_goal_progress_on_a_frozen_curriculum_stage():
+    run = ROOT / "examples" / "training" / "cube-adduction-mujoco"
+    *_, data = _run("goal_progress.py", str(run), "--num-envs", "3", "--stage", "face_down",
+                    "--min-angle", "0.2", "--max-angle", "0.5",
+                    "--set", "task.max_episode_steps=20")
+    assert data["goals"] == "face_down"
+    # every face_down goal rolls the resting cube onto a neighbouring face
+    assert [r["copies"] for r in data["by_flip"]] == [0, 3, 0]
+    start = data["angle_over_time"][0]
+    assert 1.57 - 0.01 <= start["q25"] <= start["q75"] <= 1.57 + 0.5 + 0.01
