@@ -37,26 +37,17 @@ from lookahead_cli.artifacts import load_run_checkpoint
 from lookahead_cli.config import deep_merge, format_validation_error, nest, parse_set
 from lookahead_cli.contracts import CurriculumEnv
 from lookahead_cli.errors import UserError
-from lookahead_cli.task import quat
-from lookahead_cli.task.curriculum import GoalCurriculumOptions, Stage
+from lookahead_cli.task.curriculum import GoalCurriculumOptions, Stage, face_up
 
 FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 FLIPS = ("same", "quarter", "half")
 WITHIN = (0.1, 0.2, 0.3, 0.5)
 
 
-def down_axis(q: torch.Tensor) -> torch.Tensor:
-    """Which of the object's six half-axes (+x, -x, +y, -y, +z, -z: 0..5) points most
-    nearly down (world -z) at orientations ``q`` ``[B, 4]``."""
-    axes = torch.cat([torch.eye(3), -torch.eye(3)])[[0, 3, 1, 4, 2, 5]]  # +x -x +y -y +z -z
-    world = quat.rotate(q[:, None, :].expand(-1, 6, -1), axes.expand(q.shape[0], -1, -1))
-    return torch.argmin(world[..., 2], dim=1)
-
-
 def flip_class(start: torch.Tensor, goal: torch.Tensor) -> np.ndarray:
-    """0 where the same half-axis of the object points down at ``start`` and ``goal``,
-    2 where the opposite one does (a half turn over), 1 otherwise (a quarter turn)."""
-    a, b = down_axis(start), down_axis(goal)
+    """0 where the same face of the object points up at ``start`` and ``goal``, 2 where
+    the opposite one does (a half turn over), 1 otherwise (a quarter turn)."""
+    a, b = face_up(start)[0], face_up(goal)[0]
     same = a == b
     opposite = (a // 2 == b // 2) & ~same
     return np.where(same.numpy(), 0, np.where(opposite.numpy(), 2, 1))
@@ -108,9 +99,8 @@ def _measure(args: argparse.Namespace) -> int:
             env.close()
             raise UserError(f"simulator {run.sim.name!r} has no goal curriculum")
         # one stage, never promoted: every goal in the band for the whole measurement
-        env.set_curriculum(GoalCurriculumOptions(
-            enabled=True, stages=[args.stage], start_angle=args.max_angle,
-            min_angle=args.min_angle, promote_at=1.0, window=10**9))
+        env.set_curriculum(GoalCurriculumOptions.frozen(args.stage, args.max_angle,
+                                                        args.min_angle))
     angle = np.full((steps + 1, args.num_envs), np.nan)
     reached_at = np.full(args.num_envs, -1)
     fell_at = np.full(args.num_envs, -1)

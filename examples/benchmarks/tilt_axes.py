@@ -83,9 +83,7 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if not isinstance(env, CurriculumEnv):
         parser.error(f"simulator {run.sim.name!r} has no goal curriculum")
     # one stage, never promoted: every goal in the band for the whole measurement
-    env.set_curriculum(GoalCurriculumOptions(
-        enabled=True, stages=[args.stage], start_angle=args.max_angle,
-        min_angle=args.min_angle, promote_at=1.0, window=10**9))
+    env.set_curriculum(GoalCurriculumOptions.frozen(args.stage, args.max_angle, args.min_angle))
     drawn = np.zeros(SECTORS, dtype=int)
     reached = np.zeros(SECTORS, dtype=int)
     steps_to_reach = np.zeros(SECTORS)

@@ -48,24 +48,13 @@ from lookahead_cli.artifacts import load_run_checkpoint
 from lookahead_cli.contracts import CurriculumEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
-from lookahead_cli.task.curriculum import GoalCurriculumOptions
+from lookahead_cli.task.curriculum import GoalCurriculumOptions, face_up
 
 
 def _twist_z(q: torch.Tensor) -> torch.Tensor:
     """Signed angle (rad, wrapped) of the rotation part about the world z axis."""
     q = quat.canonical(q)
     return quat.wrap_angle(2.0 * torch.atan2(q[..., 2], q[..., 3]))
-
-
-def _face_and_tilt(q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """For orientations ``q`` ``[n, 4]``: the face pointing up (0-5: body axis x, y, z
-    times the sign of its vertical component) and the tilt (rad) off that face-up pose."""
-    axes = torch.eye(3, dtype=q.dtype).expand(q.shape[0], 3, 3)
-    up = quat.rotate(q.unsqueeze(1).expand(-1, 3, -1), axes)[..., 2]  # [n, 3] z of each body axis
-    best = up.abs().argmax(dim=1)
-    vertical = up.gather(1, best.unsqueeze(1)).squeeze(1)
-    face = best * 2 + (vertical < 0).long()
-    return face, torch.acos(vertical.abs().clamp(max=1.0))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -119,13 +108,12 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         if not isinstance(env, CurriculumEnv):
             parser.error(f"simulator {run.sim.name!r} has no goal curriculum")
         # one stage, never promoted: goals within max_angle for the whole measurement
-        env.set_curriculum(GoalCurriculumOptions(
-            enabled=True, stages=["yaw"], start_angle=args.max_angle,
-            min_angle=min(0.2, args.max_angle / 2), promote_at=1.0, window=10**9))
+        env.set_curriculum(GoalCurriculumOptions.frozen(
+            "yaw", args.max_angle, min(0.2, args.max_angle / 2)))
     state, goal = env.reset(args.seed)
     turned = toward = excess = closed = changed = 0.0
     goals = falls = saturated = outputs = near = tilted = face_changes = 0
-    settled, _ = _face_and_tilt(torch.from_numpy(state)[:, qs].double())
+    settled, _ = face_up(torch.from_numpy(state)[:, qs].double())
     tolerance = float(sim_options.task.success_tolerance)
     try:
         for _ in range(args.steps):
@@ -148,7 +136,7 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             step_rot = quat.rotation_distance(after, g) - rot
             closed -= float(step_rot.sum())
             changed += float(step_rot.abs().sum())
-            face, tilt = _face_and_tilt(after.double())
+            face, tilt = face_up(after.double())
             tilted += int((tilt > args.tilt).sum())
             rolled = (tilt <= args.tilt) & (face != settled)
             face_changes += int(rolled.sum())
@@ -160,7 +148,7 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             state, goal = result.state, result.goal
             ended = torch.from_numpy(result.terminated | result.truncated)
             if bool(ended.any()):  # a new episode rests on its own face
-                fresh, _ = _face_and_tilt(torch.from_numpy(state)[:, qs].double())
+                fresh, _ = face_up(torch.from_numpy(state)[:, qs].double())
                 settled = torch.where(ended, fresh, settled)
     finally:
         env.close()

@@ -118,6 +118,13 @@ class GoalCurriculumOptions(Options):
         "(with start_tolerance).",
     )
 
+    @classmethod
+    def frozen(cls, stage: Stage, max_angle: float, min_angle: float) -> GoalCurriculumOptions:
+        """One stage that never widens: every goal between ``min_angle`` and ``max_angle``
+        for as long as it runs (for measuring a policy on a curriculum level)."""
+        return cls(enabled=True, stages=[stage], start_angle=max_angle, min_angle=min_angle,
+                   promote_at=1.0, window=10**9)
+
     @model_validator(mode="after")
     def _check(self) -> GoalCurriculumOptions:
         if self.min_angle >= self.start_angle:
@@ -332,7 +339,7 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
     ``face_down``: a quarter turn about one of the object's two most nearly horizontal
     body axes (rolling a resting box onto a neighbouring face), then a yaw with
     ``|d| <= max_angle``;
-    ``faces``: a uniform orientation whose residual tilt (:func:`rest_tilt`) is at most
+    ``faces``: a uniform orientation whose tilt off a face (:func:`face_up`) is at most
     ``max_angle`` and which lies at least ``min_angle`` from ``current`` (the first such
     of 64 uniform draws; if none is, ``rot_u(t) * resting`` with ``t`` up to
     ``max_angle``): any face down and any yaw, whatever ``current`` is; exactly the
@@ -375,20 +382,29 @@ def sample_goal_near(current: torch.Tensor, level: GoalLevel,
     return quat.normalize(quat.multiply(rot, cur)).float()
 
 
-def rest_tilt(q: torch.Tensor) -> torch.Tensor:
-    """How far (rad) orientations ``q`` ``[..., 4]`` are from resting on a face of their
-    bounding box: the angle between the world's down and the nearest body half-axis
-    (0 lying flat, at most ``MAX_REST_TILT``)."""
+def face_up(q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Which face of the bounding box points up at orientations ``q`` ``[..., 4]``, and
+    how far the object is from resting on the opposite one.
+
+    Returns:
+        ``(face, tilt)``: ``face`` ``0..5`` is ``2 * k`` where body axis ``k`` (x, y, z)
+        points up and ``2 * k + 1`` where it points down (the body axis nearest the
+        vertical); ``tilt`` (rad) is the angle between that axis and the vertical: 0
+        resting on a face, at most ``MAX_REST_TILT`` (a body diagonal vertical).
+    """
     eye = torch.eye(3, dtype=q.dtype, device=q.device)
-    body = quat.rotate(q[..., None, :].expand(*q.shape[:-1], 3, 4), eye.expand(*q.shape[:-1], 3, 3))
-    return torch.acos(body[..., 2].abs().amax(dim=-1).clamp(max=1.0))
+    lead = q.shape[:-1]
+    up = quat.rotate(q[..., None, :].expand(*lead, 3, 4), eye.expand(*lead, 3, 3))[..., 2]
+    best = up.abs().argmax(dim=-1)
+    vertical = up.gather(-1, best[..., None])[..., 0]
+    return best * 2 + (vertical < 0).long(), torch.acos(vertical.abs().clamp(max=1.0))
 
 
 def _near_a_face(current: torch.Tensor, level: GoalLevel,
                  generator: torch.Generator | None, tries: int = 64) -> torch.Tensor:
     """The ``faces`` stage's goal for an object at ``current`` (float64 ``[4]``)."""
     draws = quat.random_uniform(tries, generator, dtype=torch.float64)
-    ok = rest_tilt(draws) <= level.max_angle
+    ok = face_up(draws)[1] <= level.max_angle
     ok &= quat.rotation_distance(current.expand(tries, 4), draws) >= level.min_angle
     if bool(ok.any()):
         return draws[int(torch.nonzero(ok)[0])].float()

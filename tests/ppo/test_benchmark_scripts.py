@@ -65,19 +65,16 @@ def test_turning_measures_a_shipped_policy():
 
 
 def test_turning_tells_the_face_up_and_the_tilt_off_it():
-    import importlib.util
     import math
 
     import torch
 
     from lookahead_cli.task import quat
+    from lookahead_cli.task.curriculum import face_up
 
-    spec = importlib.util.spec_from_file_location("turning", SCRIPTS / "turning.py")
-    turning = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(turning)
     x = torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64).expand(4, 3)
     angles = torch.tensor([0.0, 0.2, math.pi / 2, math.pi], dtype=torch.float64)
-    face, tilt = turning._face_and_tilt(quat.from_axis_angle(x, angles))
+    face, tilt = face_up(quat.from_axis_angle(x, angles))
     # resting (body z up), tilted 0.2 about x on the same face, rolled a quarter turn
     # (body y up), upside down (body z down)
     assert face.tolist() == [4, 4, 2, 5]
@@ -219,6 +216,7 @@ def test_goal_progress_classifies_the_face_that_points_down():
     import torch
 
     from lookahead_cli.task import quat
+    from lookahead_cli.task.curriculum import face_up
 
     gp = _load_script("goal_progress")
     start = quat.identity(5)
@@ -231,7 +229,7 @@ def test_goal_progress_classifies_the_face_that_points_down():
         turn(x, -math.pi / 2 + 0.2),  # so does one the other way
         turn(x, math.pi - 0.1),       # a half roll brings the top face down
     ])
-    assert gp.down_axis(start).tolist() == [5] * 5  # -z points down
+    assert face_up(start)[0].tolist() == [4] * 5  # body z points up
     assert gp.flip_class(start, goals).tolist() == [0, 0, 1, 1, 2]
 
 

@@ -349,13 +349,13 @@ def test_the_tilt_metric_scores_a_yawed_object_as_at_its_goal() -> None:
 
 
 def test_faces_goals_lie_near_a_face_with_every_face_down() -> None:
-    from lookahead_cli.task.curriculum import MAX_REST_TILT, rest_tilt
+    from lookahead_cli.task.curriculum import MAX_REST_TILT, face_up
 
     gen = torch.Generator().manual_seed(8)
     level = GoalLevel("faces", 0.3, 0.2)
     current = quat.random_uniform(600, gen)
     goals = torch.stack([sample_goal_near(q, level, gen) for q in current])
-    assert float(rest_tilt(goals.double()).max()) <= 0.3 + 1e-4
+    assert float(face_up(goals.double())[1].max()) <= 0.3 + 1e-4
     assert float(quat.rotation_distance(current, goals).min()) >= 0.2 - 1e-4
     # whatever the object's orientation: each of the six half-axes ends up down
     down = quat.rotate(quat.conjugate(goals), torch.tensor([[0.0, 0.0, -1.0]]).expand(600, 3))
@@ -364,10 +364,10 @@ def test_faces_goals_lie_near_a_face_with_every_face_down() -> None:
     counts = torch.bincount(axis, minlength=6)
     assert int(counts.min()) > 60  # 100 each on average
     # a resting pose is 0 from a face; a body diagonal pointing down is the farthest
-    assert float(rest_tilt(resting_orientation(gen).double())) < 1e-3
+    assert float(face_up(resting_orientation(gen).double())[1]) < 1e-3
     diag = quat.from_axis_angle(torch.tensor([[1.0, -1.0, 0.0]]) / math.sqrt(2.0),
                                 torch.tensor([MAX_REST_TILT]))
-    assert abs(float(rest_tilt(diag.double())[0]) - MAX_REST_TILT) < 1e-5
+    assert abs(float(face_up(diag.double())[1][0]) - MAX_REST_TILT) < 1e-5
 
 
 def test_faces_at_its_widest_is_the_papers_uniform_goal() -> None:
@@ -382,9 +382,9 @@ def test_faces_at_its_widest_is_the_papers_uniform_goal() -> None:
 
 
 def test_faces_falls_back_to_a_tilted_rest_when_no_draw_qualifies() -> None:
-    from lookahead_cli.task.curriculum import rest_tilt
+    from lookahead_cli.task.curriculum import face_up
 
     gen = torch.Generator().manual_seed(10)
     level = GoalLevel("faces", 1e-4, 0.0)  # no uniform draw lies this close to a face
     goals = torch.stack([sample_goal_near(quat.identity(1)[0], level, gen) for _ in range(20)])
-    assert float(rest_tilt(goals.double()).max()) <= 1e-3
+    assert float(face_up(goals.double())[1].max()) <= 1e-3
