@@ -20,6 +20,24 @@ def _run(script: str, *args: str) -> list[dict]:
     return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
 
 
+def _load_script(name: str):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+
+def _refusal(script: str, *args: str) -> str:
+    """Run a script expected to refuse its input; return its one-line complaint (stderr)."""
+    out = subprocess.run([sys.executable, str(SCRIPTS / script), *args], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    return out.stderr
+
+
 def test_train_breakdown_times_the_runner_parts():
     *_, parts = _run("train_breakdown.py", "--sim", "gym", "--steps", "64", "--num-envs",
                      "2", "--set", "policy.options.trunk_units=[16,16]",
@@ -94,16 +112,13 @@ def test_tilt_axes_files_goals_by_the_way_the_object_tips():
 
 
 def test_tilt_axes_heading_of_turns_about_horizontal_axes():
-    import importlib.util
     import math
 
     import torch
 
     from lookahead_cli.task import quat
 
-    spec = importlib.util.spec_from_file_location("tilt_axes", SCRIPTS / "tilt_axes.py")
-    tilt_axes = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tilt_axes)
+    tilt_axes = _load_script("tilt_axes")
     current = quat.random_uniform(4, torch.Generator().manual_seed(0))
     headings = torch.tensor([0.0, math.pi / 2, math.pi, -math.pi / 4])
     axes = torch.stack([headings.cos(), headings.sin(), torch.zeros(4)], dim=1)
@@ -131,10 +146,7 @@ def test_the_turning_recipe_resolves_with_every_plugin_option_valid():
 
 
 def test_turning_refuses_a_missing_run_in_one_line(tmp_path):
-    out = subprocess.run([sys.executable, str(SCRIPTS / "turning.py"), str(tmp_path / "no")],
-                         cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert "is not a train-policy run" in out.stderr
+    assert "is not a train-policy run" in _refusal("turning.py", str(tmp_path / "no"))
 
 
 def test_goal_geometry_measures_how_many_goals_a_flat_box_can_match():
@@ -149,16 +161,13 @@ def test_goal_geometry_measures_how_many_goals_a_flat_box_can_match():
 
 
 def test_goal_geometry_distance_to_a_flat_pose():
-    import importlib.util
     import math
 
     import torch
 
     from lookahead_cli.task import quat
 
-    spec = importlib.util.spec_from_file_location("goal_geometry", SCRIPTS / "goal_geometry.py")
-    geometry = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(geometry)
+    geometry = _load_script("goal_geometry")
     x = torch.tensor([[1.0, 0.0, 0.0]])
     z = torch.tensor([[0.0, 0.0, 1.0]])
     yawed = quat.from_axis_angle(z, torch.tensor([1.0]))
@@ -180,20 +189,8 @@ def test_goal_geometry_distance_to_a_flat_pose():
 
 def test_tilt_axes_refuses_a_missing_checkpoint_in_one_line():
     run = ROOT / "examples" / "training" / "cube-roll-mujoco"
-    out = subprocess.run([sys.executable, str(SCRIPTS / "tilt_axes.py"), str(run),
-                          "--checkpoint", "step_000000000001"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert "has no checkpoint 'step_000000000001'" in out.stderr
-
-
-def _load_script(name: str):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    err = _refusal("tilt_axes.py", str(run), "--checkpoint", "step_000000000001")
+    assert "has no checkpoint 'step_000000000001'" in err
 
 
 def test_goal_progress_follows_the_first_goal_of_every_copy():
@@ -235,11 +232,8 @@ def test_goal_progress_classifies_the_face_that_points_down():
 
 def test_goal_progress_refuses_a_bad_override_in_one_line():
     run = ROOT / "examples" / "training" / "cube-adduction-mujoco"
-    out = subprocess.run([sys.executable, str(SCRIPTS / "goal_progress.py"), str(run),
-                          "--set", "task.no_such_option=1"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert "no_such_option" in out.stderr
+    assert "no_such_option" in _refusal("goal_progress.py", str(run),
+                                        "--set", "task.no_such_option=1")
 
 
 def test_goal_progress_on_a_frozen_curriculum_stage():

@@ -9,6 +9,7 @@ import torch
 
 from lookahead_cli.task import quat
 from lookahead_cli.task.curriculum import (
+    MAX_REST_TILT,
     GoalCurriculum,
     GoalCurriculumOptions,
     GoalLevel,
@@ -199,15 +200,15 @@ def test_face_down_goals_are_quarter_turns_onto_another_face() -> None:
     assert torch.allclose(body_down.abs().max(dim=-1).values, torch.ones(50), atol=1e-4)
 
 
-def test_any_at_pi_is_uniform_on_so3() -> None:
+@pytest.mark.parametrize("stage, widest", [("any", math.pi), ("faces", MAX_REST_TILT + 1e-6)])
+def test_widest_levels_are_uniform_on_so3(stage: str, widest: float) -> None:
     gen = torch.Generator().manual_seed(6)
-    level = GoalLevel("any", math.pi, 0.2)
+    level = GoalLevel(stage, widest, 0.2 if stage == "any" else 0.0)
     current = quat.identity(1)[0]
     goals = torch.stack([sample_goal_near(current, level, gen) for _ in range(4000)])
     # under the uniform distribution on SO(3) the angle's mean is pi/2 + 2/pi = 2.207
     mean = float(quat.rotation_distance(current.expand(4000, 4), goals).mean())
     assert abs(mean - (math.pi / 2 + 2 / math.pi)) < 0.03
-
 
 def test_resting_orientations_have_a_body_axis_straight_down_and_cover_six_faces() -> None:
     gen = torch.Generator().manual_seed(7)
@@ -349,7 +350,7 @@ def test_the_tilt_metric_scores_a_yawed_object_as_at_its_goal() -> None:
 
 
 def test_faces_goals_lie_near_a_face_with_every_face_down() -> None:
-    from lookahead_cli.task.curriculum import MAX_REST_TILT, face_up
+    from lookahead_cli.task.curriculum import face_up
 
     gen = torch.Generator().manual_seed(8)
     level = GoalLevel("faces", 0.3, 0.2)
@@ -368,17 +369,6 @@ def test_faces_goals_lie_near_a_face_with_every_face_down() -> None:
     diag = quat.from_axis_angle(torch.tensor([[1.0, -1.0, 0.0]]) / math.sqrt(2.0),
                                 torch.tensor([MAX_REST_TILT]))
     assert abs(float(face_up(diag.double())[1][0]) - MAX_REST_TILT) < 1e-5
-
-
-def test_faces_at_its_widest_is_the_papers_uniform_goal() -> None:
-    from lookahead_cli.task.curriculum import MAX_REST_TILT
-
-    gen = torch.Generator().manual_seed(9)
-    level = GoalLevel("faces", MAX_REST_TILT + 1e-6, 0.0)
-    current = quat.identity(1)[0]
-    goals = torch.stack([sample_goal_near(current, level, gen) for _ in range(4000)])
-    mean = float(quat.rotation_distance(current.expand(4000, 4), goals).mean())
-    assert abs(mean - (math.pi / 2 + 2 / math.pi)) < 0.03
 
 
 def test_faces_falls_back_to_a_tilted_rest_when_no_draw_qualifies() -> None:
