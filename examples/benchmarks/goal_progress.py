@@ -122,9 +122,7 @@ def _measure(args: argparse.Namespace) -> int:
             after = np.where(ended[:, None], result.info["final_state"], result.state)
             now = task.rotation_distance(torch.from_numpy(after), first_goal).numpy()
             angle[t] = np.where(open_, now, np.nan)
-            hit = open_ & success
-            reached_at[hit] = t
-            angle[t, hit] = 0.0
+            reached_at[open_ & success] = t
             fell_at[open_ & fallen & ~success] = t
             open_ &= ~(success | ended)
             state, goal = result.state, result.goal
