@@ -64,7 +64,9 @@ def test_shipped_training_runs_can_be_resumed(run):
     from lookahead_cli.stages.train import resolve
 
     cfg = resolve(Layers([], [], {}), resume=run)
-    assert cfg.curriculum.enabled and cfg.steps >= 30_000_000
+    assert cfg.steps >= 30_000_000
+    # goals from the curriculum, or the paper's own (uniform over all orientations)
+    assert cfg.curriculum.enabled or cfg.sim.options["task"]["goal_mode"] == "any"
     ckpt = training.find_resume_checkpoint(run)
     assert ckpt.name == "last" and training.checkpoint_step(ckpt) > 1_000_000
     assert (run / "metrics.jsonl").stat().st_size > 0
