@@ -26,10 +26,16 @@ the signed yaw error to the goal before the step. Prints one JSON object:
   the nearest face-down pose (the angle between its most nearly vertical body axis and
   the vertical; 99% of uniform goals need such a hold); and ``face_changes_per_window``,
   how often it settles (within ``--tilt``) on another face than the one it last rested
-  on: rolls over an edge, which half of uniform goals need.
+  on: rolls over an edge, which half of uniform goals need;
+* how much the hand agitates the object: ``object_angular_speed``, the mean |angular
+  velocity| of the object (rad/s), ``angular_velocity_change``, the mean |change| of that
+  velocity over one control step (rad/s; a step-to-step reversal shows as a change near
+  twice the speed), and ``action_change``, the mean |a_t - a_(t-1)| per action component.
+  With ``--hold`` the hand holds its first action for the whole measurement: the same
+  figures for a still hand, the floor the physics gives.
 
     python examples/benchmarks/turning.py RUN [--checkpoint step_000006553600] \\
-        [--num-envs 8] [--steps 600] [--sample] [--max-angle 1.0] [--set goal_mode=any]
+        [--num-envs 8] [--steps 600] [--sample] [--hold] [--max-angle 1.0] [--set goal_mode=any]
 """
 
 from __future__ import annotations
@@ -66,6 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=600, help="control steps per copy")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--sample", action="store_true", help="sample actions (default: mean)")
+    parser.add_argument("--hold", action="store_true",
+                        help="hold the policy's first action throughout (a still hand)")
     parser.add_argument("--max-angle", type=float, default=None, metavar="RAD",
                         help="draw each yaw goal within RAD of the object's yaw (a frozen "
                         "curriculum level; default: yaw goals at any angle)")
@@ -102,6 +110,7 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     policy = run.policy
     task = sim.make_task(sim_options)
     qs = task.layout.slice("object_quat")
+    ws = task.layout.slice("object_angvel") if task.layout.has("object_angvel") else None
 
     env = sim.make_env(sim_options, args.num_envs, args.seed)
     if args.max_angle is not None:
@@ -113,6 +122,10 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     state, goal = env.reset(args.seed)
     turned = toward = excess = closed = changed = 0.0
     goals = falls = saturated = outputs = near = tilted = face_changes = 0
+    spin = spin_change = action_change = 0.0
+    changes = 0
+    held = previous = None
+    restarted = torch.zeros(args.num_envs, dtype=torch.bool)
     settled, _ = face_up(torch.from_numpy(state)[:, qs].double())
     tolerance = float(sim_options.task.success_tolerance)
     try:
@@ -121,14 +134,27 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             with torch.no_grad():
                 dist, _value = policy.distribution_and_value(task.observe(s, g))
                 action = dist.sample() if args.sample else dist.mean
+            if args.hold:
+                held = action if held is None else held
+                action = held
             # the policy's mean before the clamp: past +-1 the hand gets the bound
             past = (dist.mean.abs() - 1.0).clamp(min=0.0)
             saturated += int((past > 0).sum())
             excess += float(past.sum())
             outputs += past.numel()
-            result = env.step(action.clamp(-1.0, 1.0).numpy())
+            clipped = action.clamp(-1.0, 1.0)
+            result = env.step(clipped.numpy())
+            final = torch.from_numpy(result.info["final_state"])
             before = s[:, qs]
-            after = torch.from_numpy(result.info["final_state"])[:, qs]
+            after = final[:, qs]
+            if ws is not None:
+                spin += float(final[:, ws].norm(dim=1).sum())
+                spin_change += float((final[:, ws] - s[:, ws]).norm(dim=1).sum())
+            if previous is not None:  # not across an episode's end
+                change = (clipped - previous).abs().mean(dim=1)[~restarted]
+                action_change += float(change.sum())
+                changes += int(change.numel())
+            previous, restarted = clipped, torch.zeros(args.num_envs, dtype=torch.bool)
             error = _twist_z(quat.difference(g, before))
             turn = _twist_z(quat.difference(after, before))
             rot = quat.rotation_distance(before, g)
@@ -148,11 +174,13 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             state, goal = result.state, result.goal
             ended = torch.from_numpy(result.terminated | result.truncated)
             if bool(ended.any()):  # a new episode rests on its own face
+                restarted = ended
                 fresh, _ = face_up(torch.from_numpy(state)[:, qs].double())
                 settled = torch.where(ended, fresh, settled)
     finally:
         env.close()
     windows = args.num_envs * args.steps / 600.0
+    steps = args.num_envs * args.steps
     seconds = args.num_envs * args.steps * env.control_dt
     print(json.dumps({
         "run": str(args.run), "checkpoint": args.checkpoint,
@@ -169,6 +197,10 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         "closing": closed / changed if changed > 0 else math.nan,
         "tilt_share": tilted / (args.num_envs * args.steps),
         "face_changes_per_window": face_changes / windows,
+        "hold": args.hold,
+        "object_angular_speed": spin / steps if ws is not None else math.nan,
+        "angular_velocity_change": spin_change / steps if ws is not None else math.nan,
+        "action_change": action_change / changes if changes else math.nan,
     }))
     return 0
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -80,11 +81,20 @@ def test_turning_measures_a_shipped_policy():
     assert 0.0 <= data["near_goal_share"] <= 1.0
     assert -1.0 <= data["closing"] <= 1.0 and 0.0 <= data["tilt_share"] <= 1.0
     assert data["face_changes_per_window"] >= 0.0
+    assert data["action_change"] > 0.0 and data["hold"] is False
+    # this run's state has no object angular velocity to measure
+    assert math.isnan(data["object_angular_speed"])
+
+
+def test_turning_holds_the_first_action_still():
+    run = ROOT / "examples" / "training" / "cube-uniform-batch8-mujoco"
+    *_, data = _run("turning.py", str(run), "--num-envs", "2", "--steps", "4", "--hold",
+                    "--set", "goal_mode=any")
+    assert data["hold"] is True and data["action_change"] == 0.0
+    assert data["object_angular_speed"] >= 0.0 and data["angular_velocity_change"] >= 0.0
 
 
 def test_turning_tells_the_face_up_and_the_tilt_off_it():
-    import math
-
     import torch
 
     from lookahead_cli.task import quat
@@ -112,8 +122,6 @@ def test_tilt_axes_files_goals_by_the_way_the_object_tips():
 
 
 def test_tilt_axes_heading_of_turns_about_horizontal_axes():
-    import math
-
     import torch
 
     from lookahead_cli.task import quat
@@ -161,8 +169,6 @@ def test_goal_geometry_measures_how_many_goals_a_flat_box_can_match():
 
 
 def test_goal_geometry_distance_to_a_flat_pose():
-    import math
-
     import torch
 
     from lookahead_cli.task import quat
@@ -208,8 +214,6 @@ def test_goal_progress_follows_the_first_goal_of_every_copy():
 
 
 def test_goal_progress_classifies_the_face_that_points_down():
-    import math
-
     import torch
 
     from lookahead_cli.task import quat
