@@ -250,3 +250,49 @@ def test_goal_progress_on_a_frozen_curriculum_stage():
     assert [r["copies"] for r in data["by_flip"]] == [0, 3, 0]
     start = data["angle_over_time"][0]
     assert 1.57 - 0.01 <= start["q25"] <= start["q75"] <= 1.57 + 0.5 + 0.01
+
+
+def test_model_ranking_figures_of_a_perfect_and_a_reversed_model():
+    import torch
+
+    ranking = _load_script("model_ranking")
+    oracle = torch.tensor([[3.0, 1.0, 2.0, 0.0], [0.0, 4.0, 1.0, 2.0]])
+    same = ranking.compare(oracle, oracle, elites=1)
+    assert same["spearman"] == pytest.approx(1.0) and same["captured"] == pytest.approx(1.0)
+    assert same["top_overlap"] == 1.0 and same["return_error"] == 0.0
+    # candidate 0 is the mean action: state 0's best, state 1's worst
+    assert same["over_mean_action"] == pytest.approx((0.0 + 4.0) / 2)
+    worst = ranking.compare(-oracle, oracle, elites=1)
+    assert worst["spearman"] == pytest.approx(-1.0) and worst["top_overlap"] == 0.0
+    # the reversed model picks each state's worst: 1.5 and 1.75 below the means
+    assert worst["captured"] == pytest.approx(-(1.5 + 1.75) / (1.5 + 2.25))
+    assert worst["better_than_mean_action"] == 0.0
+
+
+def test_model_ranking_runs_the_simulator_against_a_shipped_model(tmp_path):
+    from typer.testing import CliRunner
+
+    from lookahead_cli.cli import app
+
+    policy = ROOT / "examples" / "pretrained" / "cube-full" / "policy"
+    runner = CliRunner()
+    data = tmp_path / "data.h5"
+    result = runner.invoke(app, ["collect", "--policy-run", str(policy), "--transitions", "16",
+                                 "--num-envs", "2", "--out", str(data),
+                                 "--set", "sim.options.task.max_episode_steps=4"])
+    assert result.exit_code == 0, result.output
+    oracle = tmp_path / "oracle"
+    result = runner.invoke(app, ["fit-dynamics", "--dataset", str(data), "--dynamics",
+                                 "oracle", "--run-dir", str(oracle)])
+    assert result.exit_code == 0, result.output
+    learned = ROOT / "examples" / "pretrained" / "cube-full" / "dynamics"
+    *_, report = _run("model_ranking.py", "--policy-run", str(policy), "--oracle-run",
+                      str(oracle), "--dynamics-run", str(learned), "--dynamics-run",
+                      str(oracle), "--dataset", str(data), "--states", "4",
+                      "--trajectories", "6", "--batch", "2")
+    assert report["states"] == 4 and report["oracle_gain"] >= 0.0
+    # the simulator scoring its own candidates agrees with itself
+    itself = report["models"][str(oracle)]
+    assert itself["spearman"] > 0.99 and itself["captured"] == pytest.approx(1.0, abs=1e-3)
+    assert report["executed"][str(oracle)] == report["executed"]["oracle"]
+    assert -1.0 <= report["models"][str(learned)]["spearman"] <= 1.0
