@@ -30,7 +30,10 @@ the first drawn on its own imagined state, the mean first action of its E best) 
 scores the action it would execute through the simulator, followed by the policy's mean
 action: ``executed[name]`` is the mean (and median) over states of
 ``G*(executed action) - G*(mean action)`` and the share of states where it is above 0.
-This is the figure closest to what the planner does in the loop.
+This is the figure closest to what the planner does in the loop. ``--follow K`` scores
+that comparison over K simulator steps (the executed action, then K - 1 of the policy's
+mean action) before the value, to see whether the gain the value promises at the
+horizon is still there further on.
 
 The simulator's own spread (``oracle_gain``: the mean of ``G*(its E best) - mean G*``;
 ``oracle_over_mean_action``: its pick against the mean action) says how much there is to
@@ -134,8 +137,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--horizon", type=int, default=2, help="H (paper: 2)")
     parser.add_argument("--elites", type=int, default=2, help="E (paper: 2)")
     parser.add_argument("--batch", type=int, default=32, help="states per planning call")
+    parser.add_argument("--follow", type=int, default=None, metavar="K",
+                        help="simulator steps the executed action is scored over (the "
+                        "action, then the policy's mean; default: H)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    if args.follow is not None and args.follow < 1:
+        parser.error("--follow must be at least 1")
     if not 1 <= args.elites <= args.trajectories or args.states < 1 or args.batch < 1:
         parser.error("need 1 <= --elites <= --trajectories, --states >= 1, --batch >= 1")
     torch.set_num_threads(1)
@@ -166,6 +174,9 @@ def _measure(args: argparse.Namespace) -> dict:
                                bootstrap="after_horizon", autocast="none", device=device)
 
     truth = rollout(oracle.model)
+    follow = ImaginedRollout(task, policy, oracle.model, horizon=args.follow or args.horizon,
+                             gamma=gamma, bootstrap="after_horizon", autocast="none",
+                             device=device)
     scorers = {name: rollout(m.model) for name, m in models.items()}
     state, goal = _states(args.dataset, args.states, args.seed)
     generator = torch.Generator().manual_seed(args.seed)
@@ -186,18 +197,18 @@ def _measure(args: argparse.Namespace) -> dict:
         returns_o.append(result.returns)
         for name, scorer in scorers.items():
             returns_m[name].append(scorer.evaluate_action_sequences(s, g, sequences))
-        mean_action = truth.evaluate(s, g, 1, _ThenMean(result.steps[0].view(
+        mean_action = follow.evaluate(s, g, 1, _ThenMean(result.steps[0].view(
             s.shape[0], n, -1)[:, 0])).returns[:, 0]
         for name, planner in planners.items():
             chosen = planner.plan(s, g)
-            executed[name].append(truth.evaluate(s, g, 1, _ThenMean(chosen)).returns[:, 0]
+            executed[name].append(follow.evaluate(s, g, 1, _ThenMean(chosen)).returns[:, 0]
                                   - mean_action)
     oracle_returns = torch.cat(returns_o).double()
     top = oracle_returns.topk(args.elites, dim=1).values.mean(dim=1)
     return {
         "policy_run": str(args.policy_run), "dataset": str(args.dataset),
         "states": int(state.shape[0]), "trajectories": n, "horizon": h,
-        "elites": args.elites,
+        "elites": args.elites, "follow": args.follow or args.horizon,
         "oracle_gain": float((top - oracle_returns.mean(dim=1)).mean()),
         "oracle_spread": float(oracle_returns.std(dim=1).mean()),
         "oracle_over_mean_action": float((top - oracle_returns[:, 0]).mean()),

@@ -75,6 +75,7 @@ def merge_datasets(inputs: Sequence[Path], out: Path, overwrite: bool = False,
         merged_attrs["num_envs"] = sum(int(ds.attrs.get("num_envs", 0)) for ds in shards)
         merged_attrs["partial_inputs"] = sum(not ds.complete for ds in shards)
         merged_attrs.update(attrs or {})
+        out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(f".{out.name}.merging-{os.getpid()}-{secrets.token_hex(3)}")
         writer = H5Out(tmp, first.layout, first.action_size, first.goal_size)
         try:

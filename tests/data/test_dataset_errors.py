@@ -94,6 +94,10 @@ def test_merge_keeps_episodes_and_records_shards(good, tmp_path):
         assert m.layout == StateLayout.from_dict(a.attrs["layout"])
     with pytest.raises(UserError, match="exists; pass --force"):
         merge_datasets([good], out)
+    # into a directory that does not exist yet (it was a traceback)
+    deep = merge_datasets([good, second], tmp_path / "new" / "dir" / "merged.h5")
+    with TransitionDataset(deep) as m:
+        assert m.num_transitions == a.num_transitions + b.num_transitions
 
 
 def test_merge_names_only_the_options_that_differ(good, tmp_path):
