@@ -169,14 +169,12 @@ def _measure(args: argparse.Namespace) -> dict:
             raise UserError(f"{name}: a model of {loaded.model.layout.components}, the "
                             f"policy's task has {task.layout.components}")
 
-    def rollout(model: object) -> ImaginedRollout:
-        return ImaginedRollout(task, policy, model, horizon=args.horizon, gamma=gamma,
+    def rollout(model: object, horizon: int = args.horizon) -> ImaginedRollout:
+        return ImaginedRollout(task, policy, model, horizon=horizon, gamma=gamma,
                                bootstrap="after_horizon", autocast="none", device=device)
 
     truth = rollout(oracle.model)
-    follow = ImaginedRollout(task, policy, oracle.model, horizon=args.follow or args.horizon,
-                             gamma=gamma, bootstrap="after_horizon", autocast="none",
-                             device=device)
+    follow = rollout(oracle.model, args.follow or args.horizon)
     scorers = {name: rollout(m.model) for name, m in models.items()}
     state, goal = _states(args.dataset, args.states, args.seed)
     generator = torch.Generator().manual_seed(args.seed)
