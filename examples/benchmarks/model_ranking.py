@@ -59,12 +59,13 @@ import h5py
 import numpy as np
 import torch
 
+from lookahead_cli import layouts
 from lookahead_cli.artifacts import load_dynamics_run, load_policy_run
 from lookahead_cli.config import load_choice
 from lookahead_cli.contracts import Discounted
 from lookahead_cli.errors import UserError
 from lookahead_cli.planning.lookahead import LookaheadPlanner
-from lookahead_cli.planning.plugin import PPO_GAMMA
+from lookahead_cli.planning.plugin import PPO_GAMMA, check_compatible
 from lookahead_cli.planning.rollout import ImaginedRollout, PolicySampling
 
 
@@ -164,10 +165,12 @@ def _measure(args: argparse.Namespace) -> dict:
     gamma = float(policy.gamma) if isinstance(policy, Discounted) else PPO_GAMMA
     oracle = load_dynamics_run(args.oracle_run, device, "--oracle-run")
     models = {str(p): load_dynamics_run(p, device) for p in args.dynamics_run}
-    for name, loaded in [("--oracle-run", oracle), *models.items()]:
-        if loaded.model.layout.components != task.layout.components:
-            raise UserError(f"{name}: a model of {loaded.model.layout.components}, the "
-                            f"policy's task has {task.layout.components}")
+    if oracle.choice.name != "oracle":
+        raise UserError(f"--oracle-run {args.oracle_run}: a '{oracle.choice.name}' model, not "
+                        "an oracle run (fit-dynamics --dynamics oracle)")
+    for loaded in [oracle, *models.values()]:  # the checks plan-eval makes
+        layouts.require_runs_match(task, run.sim.name, policy_run=run, dynamics_run=loaded)
+        check_compatible(task, policy, loaded.model)
 
     def rollout(model: object, horizon: int = args.horizon) -> ImaginedRollout:
         return ImaginedRollout(task, policy, model, horizon=horizon, gamma=gamma,

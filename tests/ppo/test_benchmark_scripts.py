@@ -296,3 +296,7 @@ def test_model_ranking_runs_the_simulator_against_a_shipped_model(tmp_path):
     assert itself["spearman"] > 0.99 and itself["captured"] == pytest.approx(1.0, abs=1e-3)
     assert report["executed"][str(oracle)] == report["executed"]["oracle"]
     assert -1.0 <= report["models"][str(learned)]["spearman"] <= 1.0
+    # a learned model passed as the simulator is refused in one line
+    message = _refusal("model_ranking.py", "--policy-run", str(policy), "--oracle-run",
+                       str(learned), "--dynamics-run", str(learned), "--dataset", str(data))
+    assert "not an oracle run" in message
