@@ -1,4 +1,5 @@
-"""Carry a trained ppo policy onto a hand with more joints, to warm-start training there.
+"""Carry a trained ppo policy onto a hand with more joints or a wider network, to warm-start
+training there.
 
 ``train-policy --init-from`` refuses a run whose layout differs from the task's. When the
 new task only adds entries (``--set wrist_adduction=true`` appends a joint to
@@ -13,6 +14,16 @@ at mid-range, until training moves them.
         [--checkpoint last] --set wrist_adduction=true
     lookahead train-policy --config RUN/config.yaml --set sim.options.wrist_adduction=true \\
         --init-from runs/widened ...
+
+``--policy-set trunk_units=[512,256,128]`` (or ``head_units``, ``critic_units``) also
+grows the hidden layers, layer for layer: the old units keep their weights, the new ones
+start with fresh incoming and zero outgoing weights, so the widened policy still acts as
+the source did (``lookahead_ppo.widen``). Train it with the written config, which holds
+the new sizes:
+
+    python examples/tools/widen_policy.py RUN --out runs/wide \
+        --policy-set 'trunk_units=[512,256,128]'
+    lookahead train-policy --config runs/wide/config.yaml --init-from runs/wide ...
 
 The observation of the in-hand task is ``state ++ goal ++ goal difference``
 (``InHandTask.observe``); the script refuses other tasks.
@@ -36,6 +47,9 @@ from lookahead_cli.errors import UserError
 from lookahead_cli.runs import require_run_dir
 from lookahead_cli.training import find_resume_checkpoint
 
+#: The ppo options ``--policy-set`` may change: the network's hidden sizes.
+NETWORK_KEYS = ("trunk_units", "head_units", "critic_units")
+
 #: What ``InHandTask.observe`` appends to the state: the goal and the goal difference.
 OBS_TAIL = 8
 
@@ -53,10 +67,13 @@ def action_map(old_size: int, new_size: int) -> list[int | None]:
     return [i if i < old_size else None for i in range(new_size)]
 
 
-def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path) -> layouts.FullLayout:
+def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path,
+              policy_sets: list[str] | None = None) -> layouts.FullLayout:
     """Write ``out`` (config.yaml, layout.json, policy/) from ``run``'s checkpoint widened
-    to the task ``sets`` (simulator options) make; returns the new layout."""
+    to the task ``sets`` (simulator options) make and the network ``policy_sets``
+    (ppo options) describe; returns the new layout."""
     from lookahead_ppo import checkpoint as ckpt
+    from lookahead_ppo.config import PPOOptions
     from lookahead_ppo.widen import widen
 
     config = read_run_config(require_run_dir(run, "RUN"))
@@ -81,12 +98,27 @@ def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path) -> layouts
     if new.task != "InHandTask" or task.obs_size != new.state.size + OBS_TAIL:
         raise UserError("the new task is not the in-hand task")
     model, ppo_options, _meta = ckpt.read_policy(source, torch.device("cpu"))
-    wide = widen(model, ppo_options, observation_map(old, new),
-                 action_map(int(old.action_size or 0), int(task.action_size)))
+    policy = copy.deepcopy(config["policy"].get("options") or {})
+    for item in policy_sets or []:
+        parts, value = parse_set(item)
+        if parts[0] not in NETWORK_KEYS:
+            raise UserError(f"--policy-set {item}: only {', '.join(NETWORK_KEYS)} (network "
+                            "sizes) can be set here; other options go to train-policy --set")
+        policy = deep_merge(policy, nest(parts, value))
+    network = {k: policy[k] for k in NETWORK_KEYS if k in policy}
+    try:
+        wide_options = PPOOptions.model_validate({**ppo_options.model_dump(), **network})
+        wide = widen(model, ppo_options, observation_map(old, new),
+                     action_map(int(old.action_size or 0), int(task.action_size)), wide_options)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, "policy.options")) from exc
+    except ValueError as exc:
+        raise UserError(str(exc)) from exc
     out.mkdir(parents=True, exist_ok=True)
-    ckpt.write_directory(out / "policy", ckpt.policy_files(wide, ppo_options))
+    ckpt.write_directory(out / "policy", ckpt.policy_files(wide, wide_options))
     layouts.write_run_layout(out, new)
     config["sim"]["options"] = options
+    config["policy"]["options"] = policy
     (out / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
     return new
 
@@ -97,11 +129,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint", default="last", help="checkpoint under RUN/checkpoints")
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                         help="simulator option of the new task (repeatable)")
+    parser.add_argument("--policy-set", dest="policy_sets", action="append", default=[],
+                        metavar="KEY=VALUE", help="ppo option of the widened network: "
+                        "trunk_units, head_units or critic_units, as wide or wider (repeatable)")
     parser.add_argument("--out", type=Path, required=True, help="directory to write")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     try:
-        new = widen_run(args.run, args.checkpoint, args.sets, args.out)
+        new = widen_run(args.run, args.checkpoint, args.sets, args.out, args.policy_sets)
     except UserError as exc:
         parser.error(str(exc))
     print(f"wrote {args.out}: {new.describe()}", file=sys.stdout)

@@ -54,3 +54,35 @@ def test_a_mapping_that_drops_or_repeats_an_old_entry_is_refused() -> None:
         widen(old, options, [0, 1, None], [0])
     with pytest.raises(ValueError, match="action mapping"):
         widen(old, options, [0, 1, 2], [0, 0])
+
+
+@pytest.mark.parametrize("std_mode,value_network", [("head", "shared"), ("parameter", "separate")])
+def test_wider_hidden_layers_compute_what_the_source_did(std_mode, value_network) -> None:
+    small = PPOOptions(trunk_units=[16, 8], head_units=[4], std_mode=std_mode,
+                       value_network=value_network, critic_units=[6])
+    large = small.model_copy(update={"trunk_units": [32, 24], "head_units": [8],
+                                     "critic_units": [12]})
+    old = _trained_looking(5, 3, small)
+    new = widen(old, small, list(range(5)), list(range(3)), large)
+    assert new.trunk[0].weight.shape == (32, 5) and new.trunk[2].weight.shape == (24, 32)
+    x = 3.0 * torch.randn(64, 5)
+    with torch.no_grad():
+        a = old(old.normalize_obs(x))
+        b = new(new.normalize_obs(x))
+        # the new units compute something: not zero, so PPO's gradient reaches them
+        hidden = new.trunk(new.normalize_obs(x))
+    for u, v in zip(a, b):
+        torch.testing.assert_close(v, u)
+    assert float(hidden[:, 8:].abs().mean()) > 1e-3
+    # one backward pass reaches the new units' outgoing weights
+    mu, _log_std, value = new(new.normalize_obs(x))
+    (mu.square().sum() + value.square().sum()).backward()
+    assert float(new.mu_head[0].weight.grad[:, 8:].abs().sum()) > 0.0
+
+
+def test_a_narrower_or_deeper_network_is_refused() -> None:
+    small = PPOOptions(trunk_units=[16, 8])
+    old = ActorCritic(3, 1, small)
+    for units in ([8, 8], [16, 8, 8]):
+        with pytest.raises(ValueError, match="trunk_units"):
+            widen(old, small, [0, 1, 2], [0], small.model_copy(update={"trunk_units": units}))

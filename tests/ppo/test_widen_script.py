@@ -57,3 +57,23 @@ def test_a_missing_run_or_a_wrong_option_is_one_line(tmp_path):
                              cwd=ROOT, capture_output=True, text=True, timeout=300)
         assert out.returncode == 2 and expected in out.stderr
         assert "Traceback" not in out.stderr
+
+
+def test_a_wider_network_warm_starts_from_the_written_config(tmp_path):
+    script = str(ROOT / "examples" / "tools" / "widen_policy.py")
+    out = subprocess.run([sys.executable, script, str(RUN), "--policy-set",
+                          "trunk_units=[512,256,128]", "--out", str(tmp_path / "wide")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    config = ["--config", str(tmp_path / "wide" / "config.yaml")]
+    result = runner.invoke(app, ["train-policy", *config, *TINY, "--init-from",
+                                 str(tmp_path / "wide"), "--run-dir", str(tmp_path / "run")])
+    assert result.exit_code == 0, result.output
+    refused = runner.invoke(app, ["train-policy", "--config", str(RUN / "config.yaml"), *TINY,
+                                  "--init-from", str(tmp_path / "wide"),
+                                  "--run-dir", str(tmp_path / "refused")])
+    assert refused.exit_code != 0 and "network sizes" in refused.output
+    bad = subprocess.run([sys.executable, script, str(RUN), "--policy-set", "gamma=0.9",
+                          "--out", str(tmp_path / "w")], cwd=ROOT, capture_output=True,
+                         text=True, timeout=300)
+    assert bad.returncode == 2 and "only trunk_units" in bad.stderr
