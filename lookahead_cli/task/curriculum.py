@@ -113,6 +113,13 @@ class GoalCurriculumOptions(Options):
         "use it; evaluation, collection and the planner keep the task's. None: the "
         "task's tolerance throughout.",
     )
+    task_goal_share: float = Field(
+        0.0, ge=0, lt=1, description="Share of goals drawn from the task's own goal_mode "
+        "(the paper's goals) instead of the curriculum's level, at random goal by goal: a "
+        "mixture that keeps the task's goals in training while the near goals give "
+        "practice at landing on one. Both kinds count toward promotion and are scored "
+        "with the level's tolerance. 0: every goal is the curriculum's.",
+    )
     tolerance_decay: float = Field(
         0.8, gt=0, lt=1, description="Factor on the training tolerance at each promotion "
         "(with start_tolerance).",
@@ -153,6 +160,8 @@ class GoalLevel:
     tilt_heading: float | None = None
     #: half-width (rad) of the headings drawn about ``tilt_heading``
     tilt_heading_spread: float = 0.4
+    #: share of goals drawn from the task's own goal_mode instead of this level
+    task_share: float = 0.0
 
     @property
     def goal_metric(self) -> Literal["tilt"] | None:
@@ -164,7 +173,7 @@ class GoalLevel:
         return {"stage": self.stage, "max_angle": self.max_angle, "min_angle": self.min_angle,
                 "tolerance": self.tolerance, "yaw_direction": self.yaw_direction,
                 "tilt_heading": self.tilt_heading,
-                "tilt_heading_spread": self.tilt_heading_spread}
+                "tilt_heading_spread": self.tilt_heading_spread, "task_share": self.task_share}
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> GoalLevel:
@@ -173,7 +182,8 @@ class GoalLevel:
                    float(data["min_angle"]), None if tol is None else float(tol),
                    str(data.get("yaw_direction", "both")),
                    None if heading is None else float(heading),
-                   float(data.get("tilt_heading_spread", 0.4)))
+                   float(data.get("tilt_heading_spread", 0.4)),
+                   float(data.get("task_share", 0.0)))
 
 
 class GoalCurriculum:
@@ -201,7 +211,7 @@ class GoalCurriculum:
         o = self.options
         return GoalLevel(o.stages[self.stage_index], self.max_angle, o.min_angle,
                          self.tolerance, o.yaw_direction, o.tilt_heading,
-                         o.tilt_heading_spread)
+                         o.tilt_heading_spread, o.task_goal_share)
 
     @property
     def finished(self) -> bool:

@@ -417,11 +417,15 @@ class InHandTask(Task):
         a uniform angle, so that a goal never asks for another face down than the one the
         object rests on). Either way a draw within ``success_tolerance`` of ``current`` is
         drawn again (up to ``tries`` times), so that no goal counts as reached the moment
-        it appears.
+        it appears. A level with a ``task_share`` draws that share of its goals as
+        without a level.
         """
         tol = self.options.success_tolerance
         cur = current.reshape(1, 4).float()
         goal = cur[0]
+        if level is not None and level.task_share > 0.0:  # this goal: the task's own?
+            if float(torch.rand(1, generator=generator)) < level.task_share:
+                level = None
         for _ in range(tries):
             if level is None and self.options.goal_mode == "vertical":
                 turn = self.sample_orientations(1, generator)

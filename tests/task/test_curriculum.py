@@ -378,3 +378,23 @@ def test_faces_falls_back_to_a_tilted_rest_when_no_draw_qualifies() -> None:
     level = GoalLevel("faces", 1e-4, 0.0)  # no uniform draw lies this close to a face
     goals = torch.stack([sample_goal_near(quat.identity(1)[0], level, gen) for _ in range(20)])
     assert float(face_up(goals.double())[1].max()) <= 1e-3
+
+
+def test_a_task_share_mixes_the_tasks_own_goals_into_the_levels() -> None:
+    task = _task(goal_mode="any")
+    current = quat.random_uniform(1, torch.Generator().manual_seed(3))[0]
+    gen = torch.Generator().manual_seed(0)
+    level = GoalLevel("any", 0.5, 0.2, task_share=0.3)
+    goals = torch.stack([task.sample_goal(current, level, gen) for _ in range(2000)])
+    dist = quat.rotation_distance(current.expand(2000, 4), goals)
+    far = float((dist > 0.5 + 1e-4).float().mean())
+    # uniform goals lie beyond 0.5 rad 98.6% of the time: about 0.3 x 0.986 of all
+    assert 0.25 < far < 0.34
+    assert bool((dist > 0.2 - 1e-4).all())  # no goal reached when drawn
+    plain = GoalLevel("any", 0.5, 0.2)
+    a, b = torch.Generator().manual_seed(5), torch.Generator().manual_seed(5)
+    # without a share, the draws are those of the level alone (old runs replay exactly)
+    assert torch.equal(task.sample_goal(current, plain, a), sample_goal_near(current, plain, b))
+    assert GoalLevel.from_json(level.to_json()) == level
+    options = GoalCurriculumOptions(enabled=True, stages=["any"], task_goal_share=0.3)
+    assert GoalCurriculum(options).level.task_share == 0.3
