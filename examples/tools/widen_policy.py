@@ -25,6 +25,11 @@ the new sizes:
         --policy-set 'trunk_units=[512,256,128]'
     lookahead train-policy --config runs/wide/config.yaml --init-from runs/wide ...
 
+A task with fewer joints (``--set wrist_adduction=false`` on a run of the 18-joint hand)
+narrows the policy instead: the fixed joint's position, velocity and previous action are
+read as 0 (the joint held at 0 rad, mid-range) and folded into the first layers' biases,
+so the narrowed policy acts as the source did with that joint held still.
+
 The observation of the in-hand task is ``state ++ goal ++ goal difference``
 (``InHandTask.observe``); the script refuses other tasks.
 """
@@ -62,9 +67,30 @@ def observation_map(old: layouts.FullLayout, new: layouts.FullLayout) -> list[in
 
 def action_map(old_size: int, new_size: int) -> list[int | None]:
     """Old actions first, in order; the new ones after them."""
-    if new_size < old_size:
-        raise UserError(f"the new task has {new_size} actions, fewer than the run's {old_size}")
     return [i if i < old_size else None for i in range(new_size)]
+
+
+#: State components a narrowed task may shrink: a fixed joint's entries, held at 0.
+JOINT_COMPONENTS = ("joint_pos", "joint_vel", "prev_action", "command")
+
+
+def kept_entries(old: layouts.FullLayout, new: layouts.FullLayout) -> list[int]:
+    """For a task with fewer joints: for each new observation entry, the old one it is.
+
+    Raises:
+        UserError: the new task lacks something other than a joint's entries.
+    """
+    where = layouts.embedding(new.state, old.state)  # for each old entry, its new index
+    names = [name for name, size in old.state.components for _ in range(size)]
+    for i, j in enumerate(where):
+        if j is None and names[i] not in JOINT_COMPONENTS:
+            raise UserError(f"the new task lacks {names[i]}: only a joint's entries "
+                            f"({', '.join(JOINT_COMPONENTS)}) can be dropped")
+    keep = [0] * new.state.size
+    for i, j in enumerate(where):
+        if j is not None:
+            keep[j] = i
+    return keep + [old.state.size + i for i in range(OBS_TAIL)]
 
 
 def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path,
@@ -74,7 +100,7 @@ def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path,
     (ppo options) describe; returns the new layout."""
     from lookahead_ppo import checkpoint as ckpt
     from lookahead_ppo.config import PPOOptions
-    from lookahead_ppo.widen import widen
+    from lookahead_ppo.widen import narrow, widen
 
     config = read_run_config(require_run_dir(run, "RUN"))
     source = find_resume_checkpoint(run, "RUN") if checkpoint == "last" else \
@@ -106,10 +132,18 @@ def widen_run(run: Path, checkpoint: str, sets: list[str], out: Path,
                             "sizes) can be set here; other options go to train-policy --set")
         policy = deep_merge(policy, nest(parts, value))
     network = {k: policy[k] for k in NETWORK_KEYS if k in policy}
+    old_actions, new_actions = int(old.action_size or 0), int(task.action_size)
     try:
         wide_options = PPOOptions.model_validate({**ppo_options.model_dump(), **network})
-        wide = widen(model, ppo_options, observation_map(old, new),
-                     action_map(int(old.action_size or 0), int(task.action_size)), wide_options)
+        if new_actions < old_actions:  # a joint fixed: drop its entries, held at 0
+            if policy_sets:
+                raise UserError("--policy-set: narrow the task and widen the network in "
+                                "two runs of this script")
+            wide = narrow(model, ppo_options, kept_entries(old, new), list(range(new_actions)),
+                          torch.zeros(model.obs_size))
+        else:
+            wide = widen(model, ppo_options, observation_map(old, new),
+                         action_map(old_actions, new_actions), wide_options)
     except ValidationError as exc:
         raise UserError(format_validation_error(exc, "policy.options")) from exc
     except ValueError as exc:

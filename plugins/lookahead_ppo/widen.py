@@ -138,3 +138,58 @@ def widen(model: ActorCritic, options: PPOOptions, obs_map: Mapping, action_map:
         out.value_norm.load_state_dict(model.value_norm.state_dict())
         out.reward_scale.copy_(model.reward_scale)
     return out.eval()
+
+
+def narrow(model: ActorCritic, options: PPOOptions, obs_keep: Sequence[int],
+           action_keep: Sequence[int], held: torch.Tensor) -> ActorCritic:
+    """A smaller :class:`ActorCritic` for a task that lost inputs and actions which the
+    old one had but which are now constant (a joint that was actuated is fixed).
+
+    The kept inputs and actions keep their weights; each dropped input's contribution at
+    its constant value is folded into the first layers' biases, so the narrowed networks
+    compute what the old ones did whenever the dropped inputs held those values.
+
+    Args:
+        model: the trained networks.
+        options: their options.
+        obs_keep: for each new observation entry, the old entry it is.
+        action_keep: for each new action, the old action it is.
+        held: ``[model.obs_size]`` raw observation values; only the dropped entries are
+            read (the values those inputs have now: 0 for a joint fixed at 0 rad).
+
+    Raises:
+        ValueError: an index out of range or repeated.
+    """
+    for keep, size, what in ((obs_keep, model.obs_size, "observation"),
+                             (action_keep, model.action_size, "action")):
+        if len(set(keep)) != len(keep) or any(not 0 <= i < size for i in keep):
+            raise ValueError(f"{what} entries to keep must be distinct indices below {size}")
+    dropped = [i for i in range(model.obs_size) if i not in set(obs_keep)]
+    out = ActorCritic(len(obs_keep), len(action_keep), options)
+    keep, acts = torch.tensor(list(obs_keep)), torch.tensor(list(action_keep))
+    with torch.no_grad():
+        held_n = model.normalize_obs(held.reshape(1, -1).to(torch.float32))[0]
+        firsts = [(model.trunk[0], out.trunk[0])]
+        if not model.shared_value:
+            firsts.append((model.critic[0], out.critic[0]))
+        for old, new in firsts:
+            new.weight.copy_(old.weight[:, keep])
+            new.bias.copy_(old.bias + old.weight[:, dropped] @ held_n[dropped])
+        rest = [(a, b) for a, b in zip(model.modules(), out.modules())
+                if isinstance(a, nn.Linear)
+                and all(a is not o for o, _ in firsts)]
+        heads = {id(model.mu_head[-1])}
+        if model.std_mode == "head":
+            heads.add(id(model.std_head[-1]))
+        for a, b in rest:
+            rows = acts if id(a) in heads else torch.arange(a.out_features)
+            b.weight.copy_(a.weight[rows])
+            b.bias.copy_(a.bias[rows])
+        if model.std_mode != "head":
+            out.log_std.copy_(model.log_std[acts])
+        out.obs_norm.mean.copy_(model.obs_norm.mean[keep])
+        out.obs_norm.var.copy_(model.obs_norm.var[keep])
+        out.obs_norm.count.copy_(model.obs_norm.count)
+        out.value_norm.load_state_dict(model.value_norm.state_dict())
+        out.reward_scale.copy_(model.reward_scale)
+    return out.eval()

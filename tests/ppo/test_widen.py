@@ -86,3 +86,25 @@ def test_a_narrower_or_deeper_network_is_refused() -> None:
     for units in ([8, 8], [16, 8, 8]):
         with pytest.raises(ValueError, match="trunk_units"):
             widen(old, small, [0, 1, 2], [0], small.model_copy(update={"trunk_units": units}))
+
+
+@pytest.mark.parametrize("std_mode,value_network", [("head", "shared"), ("parameter", "separate")])
+def test_a_narrowed_policy_acts_as_the_source_with_the_dropped_inputs_held(
+        std_mode, value_network) -> None:
+    from lookahead_ppo.widen import narrow
+    options = PPOOptions(trunk_units=[16, 8], std_mode=std_mode, value_network=value_network)
+    old = _trained_looking(7, 3, options)
+    keep = [0, 1, 3, 4, 6]  # entries 2 and 5 dropped: held at 0.7 and -1.2
+    held = torch.zeros(7)
+    held[2], held[5] = 0.7, -1.2
+    new = narrow(old, options, keep, [0, 1], held)
+    x = torch.randn(6, 7)
+    x[:, 2], x[:, 5] = 0.7, -1.2
+    with torch.no_grad():
+        mu_a, log_std_a, v_a = old(old.normalize_obs(x))
+        mu_b, log_std_b, v_b = new(new.normalize_obs(x[:, keep]))
+    torch.testing.assert_close(mu_b, mu_a[:, :2])
+    torch.testing.assert_close(log_std_b, log_std_a[:, :2])
+    torch.testing.assert_close(v_b, v_a)
+    with pytest.raises(ValueError, match="observation"):
+        narrow(old, options, [0, 0, 1], [0], held)

@@ -77,3 +77,29 @@ def test_a_wider_network_warm_starts_from_the_written_config(tmp_path):
                           "--out", str(tmp_path / "w")], cwd=ROOT, capture_output=True,
                          text=True, timeout=300)
     assert bad.returncode == 2 and "only trunk_units" in bad.stderr
+
+
+def test_a_fixed_joint_narrows_the_policy_and_a_round_trip_changes_nothing(tmp_path):
+    import torch
+    from lookahead_ppo import checkpoint as ckpt
+    script = str(ROOT / "examples" / "tools" / "widen_policy.py")
+    for source, sets, name in ((RUN, "wrist_adduction=true", "wide"),
+                               (tmp_path / "wide", "wrist_adduction=false", "back")):
+        if name == "back":  # the widened directory as a run: its policy as a checkpoint
+            (tmp_path / "wide" / "checkpoints").mkdir()
+            (tmp_path / "wide" / "checkpoints" / "last").symlink_to(tmp_path / "wide" / "policy")
+        out = subprocess.run([sys.executable, script, str(source), "--set", sets,
+                              "--out", str(tmp_path / name)], cwd=ROOT, capture_output=True,
+                             text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-2000:]
+    assert json.loads((tmp_path / "back" / "layout.json").read_text())["action_size"] == 17
+    a, _, _ = ckpt.read_policy(RUN / "checkpoints" / "last", torch.device("cpu"))
+    b, _, _ = ckpt.read_policy(tmp_path / "back" / "policy", torch.device("cpu"))
+    x = 2.0 * torch.randn(32, a.obs_size)
+    with torch.no_grad():
+        for u, v in zip(a(a.normalize_obs(x)), b(b.normalize_obs(x))):
+            torch.testing.assert_close(v, u, atol=1e-4, rtol=1e-4)
+    result = runner.invoke(app, ["train-policy", "--config", str(RUN / "config.yaml"), *TINY,
+                                 "--init-from", str(tmp_path / "back"),
+                                 "--run-dir", str(tmp_path / "run")])
+    assert result.exit_code == 0, result.output
