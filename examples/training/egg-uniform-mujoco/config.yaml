@@ -139,4 +139,5 @@ curriculum:
   tilt_heading: null
   tilt_heading_spread: 0.4
   start_tolerance: null
+  task_goal_share: 0.0
   tolerance_decay: 0.85
