@@ -26,10 +26,10 @@ from .config import PPOOptions
 from .modules import ActorCritic
 
 #: For each entry of a new vector, the old entry it is (``None``: a new entry).
-Mapping = Sequence[int | None]
+EntryMap = Sequence[int | None]
 
 
-def _index(mapping: Mapping, old_size: int, what: str) -> tuple[list[int], list[int]]:
+def _index(mapping: EntryMap, old_size: int, what: str) -> tuple[list[int], list[int]]:
     """``(new positions, old positions)`` of the mapped entries; checks the mapping."""
     new_pos = [i for i, j in enumerate(mapping) if j is not None]
     old_pos = [int(mapping[i]) for i in new_pos]  # type: ignore[arg-type]
@@ -52,7 +52,7 @@ def _layer_maps(old_sizes: Sequence[int], new_sizes: Sequence[int], what: str
     return [_grown(o, n) for o, n in zip(old_sizes, new_sizes)]
 
 
-def _copy_linear(old: nn.Linear, new: nn.Linear, rows: Mapping, cols: Mapping,
+def _copy_linear(old: nn.Linear, new: nn.Linear, rows: EntryMap, cols: EntryMap,
                  fresh_rows: str) -> None:
     """Old weights into their new places; old rows read zero from new columns.
 
@@ -71,7 +71,7 @@ def _copy_linear(old: nn.Linear, new: nn.Linear, rows: Mapping, cols: Mapping,
     b[r_new] = old.bias[r_old]
 
 
-def _copy_mlp(old: nn.Sequential, new: nn.Sequential, maps: list[Mapping],
+def _copy_mlp(old: nn.Sequential, new: nn.Sequential, maps: list[EntryMap],
               last_fresh: str) -> None:
     """``maps``: the entry maps of the MLP's input, each hidden layer and its output."""
     old_lin = [m for m in old if isinstance(m, nn.Linear)]
@@ -81,7 +81,7 @@ def _copy_mlp(old: nn.Sequential, new: nn.Sequential, maps: list[Mapping],
                      last_fresh if k == len(old_lin) - 1 else "init")
 
 
-def widen(model: ActorCritic, options: PPOOptions, obs_map: Mapping, action_map: Mapping,
+def widen(model: ActorCritic, options: PPOOptions, obs_map: EntryMap, action_map: EntryMap,
           new_options: PPOOptions | None = None) -> ActorCritic:
     """A new :class:`ActorCritic` for ``len(obs_map)`` inputs, ``len(action_map)``
     actions and ``new_options``' network sizes that computes what ``model`` does on the
