@@ -81,6 +81,20 @@ def _copy_mlp(old: nn.Sequential, new: nn.Sequential, maps: list[EntryMap],
                      last_fresh if k == len(old_lin) - 1 else "init")
 
 
+def _copy_statistics(model: ActorCritic, out: ActorCritic, obs_new: Sequence[int],
+                     obs_old: Sequence[int]) -> None:
+    """The normalisers and reward scale of ``model`` into ``out``: observation statistics
+    of each shared entry (old position ``obs_old[k]`` to new ``obs_new[k]``), a new entry
+    starting at mean 0 and variance 1."""
+    for name, default in (("mean", 0.0), ("var", 1.0)):
+        buffer = getattr(out.obs_norm, name)
+        buffer.fill_(default)
+        buffer[list(obs_new)] = getattr(model.obs_norm, name)[list(obs_old)]
+    out.obs_norm.count.copy_(model.obs_norm.count)
+    out.value_norm.load_state_dict(model.value_norm.state_dict())
+    out.reward_scale.copy_(model.reward_scale)
+
+
 def widen(model: ActorCritic, options: PPOOptions, obs_map: EntryMap, action_map: EntryMap,
           new_options: PPOOptions | None = None) -> ActorCritic:
     """A new :class:`ActorCritic` for ``len(obs_map)`` inputs, ``len(action_map)``
@@ -103,7 +117,7 @@ def widen(model: ActorCritic, options: PPOOptions, obs_map: EntryMap, action_map
     if (new_options.std_mode, new_options.value_network) != (options.std_mode,
                                                              options.value_network):
         raise ValueError("widening keeps the std mode and the value network's kind")
-    _index(obs_map, model.obs_size, "observation")
+    obs_new, obs_old = _index(obs_map, model.obs_size, "observation")
     act_new, act_old = _index(action_map, model.action_size, "action")
     trunk = _layer_maps(options.trunk_units, new_options.trunk_units, "trunk_units")
     heads = _layer_maps(options.head_units, new_options.head_units, "head_units")
@@ -129,14 +143,7 @@ def widen(model: ActorCritic, options: PPOOptions, obs_map: EntryMap, action_map
                                  new_options.critic_units or new_options.trunk_units,
                                  "critic_units")
             _copy_mlp(model.critic, out.critic, [obs_map, *critic, [0]], "zero")
-        obs_new, obs_old = _index(obs_map, model.obs_size, "observation")
-        for name, default in (("mean", 0.0), ("var", 1.0)):
-            buffer = getattr(out.obs_norm, name)
-            buffer.fill_(default)
-            buffer[obs_new] = getattr(model.obs_norm, name)[obs_old]
-        out.obs_norm.count.copy_(model.obs_norm.count)
-        out.value_norm.load_state_dict(model.value_norm.state_dict())
-        out.reward_scale.copy_(model.reward_scale)
+        _copy_statistics(model, out, obs_new, obs_old)
     return out.eval()
 
 
@@ -187,9 +194,5 @@ def narrow(model: ActorCritic, options: PPOOptions, obs_keep: Sequence[int],
             b.bias.copy_(a.bias[rows])
         if model.std_mode != "head":
             out.log_std.copy_(model.log_std[acts])
-        out.obs_norm.mean.copy_(model.obs_norm.mean[keep])
-        out.obs_norm.var.copy_(model.obs_norm.var[keep])
-        out.obs_norm.count.copy_(model.obs_norm.count)
-        out.value_norm.load_state_dict(model.value_norm.state_dict())
-        out.reward_scale.copy_(model.reward_scale)
+        _copy_statistics(model, out, list(range(len(obs_keep))), list(obs_keep))
     return out.eval()
