@@ -36,7 +36,7 @@ def raw_steps_per_s(options: MuJoCoOptions, num_envs: int, actions: np.ndarray,
     scene = build_model(o)
     m = scene.model
     datas = [mujoco.MjData(m) for _ in range(num_envs)]
-    lower, upper = map(np.asarray, rh8d.joint_limits(o.actuated_joints))
+    lower, upper = map(np.asarray, o.joint_limits)
     pos = scene.servo_joints
     lo, hi = lower[pos], upper[pos]
     npos, dt, vstep = len(pos), o.control_dt, o.max_joint_velocity * o.control_dt

@@ -61,7 +61,7 @@ class MuJoCoPhysics:
         self.model = m = self.scene.model
         self.datas = [mujoco.MjData(m) for _ in range(count)]
 
-        lower, upper = rh8d.joint_limits(o.actuated_joints)
+        lower, upper = o.joint_limits
         self.lower, self.upper = np.asarray(lower), np.asarray(upper)
         self.pos_local = self.scene.servo_joints.copy()
         geo = self.scene.geometry

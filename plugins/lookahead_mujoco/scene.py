@@ -296,7 +296,7 @@ def build_model(options: MuJoCoOptions) -> Scene:
                 body.gravcomp = 1.0
     geo = objects.geometry(o.object, o.density, o.size)
     _add_object(spec, o, geo)
-    lower, upper = rh8d.joint_limits(actuated)
+    lower, upper = o.joint_limits
     servo_names = UNDER_POSITION_JOINTS if under else actuated
     for name in servo_names:
         k = actuated.index(name)

@@ -84,7 +84,7 @@ class HandSim:
         index = {pb.getJointInfo(self.hand, j, physicsClientId=cid)[1].decode(): j
                  for j in range(pb.getNumJoints(self.hand, physicsClientId=cid))}
         self.joints = [index[n] for n in o.actuated_joints]
-        lower, upper = rh8d.joint_limits(o.actuated_joints)
+        lower, upper = o.joint_limits
         self.lower = np.asarray(lower)
         self.upper = np.asarray(upper)
         self._setup_dynamics(index)

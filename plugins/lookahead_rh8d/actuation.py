@@ -43,7 +43,7 @@ def under_joint_action() -> list[int]:
 
 def build_task(options: HandOptions) -> InHandTask:
     """The in-hand task of these options (no simulator started, no simulator imported)."""
-    lower, upper = rh8d.joint_limits(options.actuated_joints)
+    lower, upper = options.joint_limits
     spawn = (0.0, 0.0, resting_half_height(options.object, options.size))
     if options.actuation == "full":
         return InHandTask(options.task, lower, upper, len(lower), spawn)

@@ -11,6 +11,9 @@ from lookahead_cli.task.inhand import InHandTaskOptions
 
 from . import rh8d
 
+#: Wrist adduction's joint limit (rad, facts' joint7: +-0.7854).
+ADDUCTION_LIMIT = rh8d.joint_limits((rh8d.WRIST_ADDUCTION,))[1][0]
+
 
 class HandOptions(Options):
     """The hand, the object, the episode rules and the worker processes of a backend."""
@@ -30,6 +33,14 @@ class HandOptions(Options):
         "the real hand has it. With both wrist axes every uniform goal can be matched with "
         "the object lying on the palm (examples/benchmarks/goal_geometry.py). Full "
         "actuation only.",
+    )
+    wrist_adduction_range: float = Field(
+        ADDUCTION_LIMIT, gt=0, le=ADDUCTION_LIMIT, description="With wrist_adduction: "
+        "the adduction targets span +-this (rad) instead of the joint's +-0.785; actions "
+        "keep [-1, 1], so a smaller range scales the palm's roll down. A run's sequence of "
+        "shrinking ranges (each started with --init-from the last) carries a policy from "
+        "the 18-joint hand toward the paper's fixed wrist, then `widen_policy.py --set "
+        "wrist_adduction=false` drops the joint (docs/simulator.md).",
     )
     density: float = Field(
         1.0, gt=0, description="Object density multiplier of the nominal 500 kg/m^3 "
@@ -110,12 +121,26 @@ class HandOptions(Options):
         if self.wrist_adduction and self.actuation != "full":
             raise ValueError("wrist_adduction needs actuation: full (the under-actuated hand "
                              "keeps the paper's 6 actuators)")
+        if self.wrist_adduction_range != ADDUCTION_LIMIT and not self.wrist_adduction:
+            raise ValueError("wrist_adduction_range needs wrist_adduction: true (the paper's "
+                             "hand holds that joint fixed)")
         return self
 
     @property
     def actuated_joints(self) -> tuple[str, ...]:
         """The joints these options actuate, in state order."""
         return rh8d.actuated_joints(self.wrist_adduction)
+
+    @property
+    def joint_limits(self) -> tuple[list[float], list[float]]:
+        """Lower and upper target limits (rad) of :attr:`actuated_joints`, in state order:
+        the joints' own, wrist adduction's narrowed to ``wrist_adduction_range``."""
+        lower, upper = rh8d.joint_limits(self.actuated_joints)
+        if self.wrist_adduction:
+            k = self.actuated_joints.index(rh8d.WRIST_ADDUCTION)
+            lower[k] = max(lower[k], -self.wrist_adduction_range)
+            upper[k] = min(upper[k], self.wrist_adduction_range)
+        return lower, upper
 
     @property
     def control_dt(self) -> float:

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 from lookahead_rh8d import rh8d
+from lookahead_rh8d.actuation import build_task
 from lookahead_rh8d.options import HandOptions
 from pydantic import ValidationError
 
@@ -27,11 +29,12 @@ def test_adduction_needs_full_actuation() -> None:
         HandOptions(wrist_adduction=True, actuation="under")
 
 
-def _final_object_y(backend: str, adduction: float) -> float:
+def _final_object_y(backend: str, adduction: float, span: float = 0.7854) -> float:
     """Object y after 2 s with the fingers open, the wrist level in flexion and
-    adduction commanded to ``adduction`` (an action in [-1, 1])."""
-    batch = make_hand_batch(backend, wrist_adduction=True, reset_joint_noise=0.0,
-                            reset_position_noise=0.0, task={"goal_mode": "vertical"})
+    adduction commanded to ``adduction`` (an action in [-1, 1]) over targets +-``span``."""
+    batch = make_hand_batch(backend, wrist_adduction=True, wrist_adduction_range=span,
+                            reset_joint_noise=0.0, reset_position_noise=0.0,
+                            task={"goal_mode": "vertical"})
     batch.reset(seed=0)
     sl = batch.task.layout.slices()
     assert batch.task.action_size == 18 and sl["joint_pos"].stop - sl["joint_pos"].start == 18
@@ -43,7 +46,7 @@ def _final_object_y(backend: str, adduction: float) -> float:
     joint = float(out["state"][0, sl["joint_pos"]][17])
     y = float(out["state"][0, sl["object_pos"]][1])
     batch.close()
-    assert joint == pytest.approx(adduction * 0.7854, abs=0.02)  # the servo holds it
+    assert joint == pytest.approx(adduction * span, abs=0.02)  # the servo holds it
     return y
 
 
@@ -55,3 +58,35 @@ def test_adduction_rolls_the_palm_about_the_wrist_to_fingertip_axis(backend: str
     level = _final_object_y(backend, 0.0)
     assert _final_object_y(backend, 1.0) - level > 0.01
     assert _final_object_y(backend, -1.0) - level < -0.01
+
+
+def test_adduction_range_needs_adduction_and_leaves_the_default_limits() -> None:
+    with pytest.raises(ValidationError, match="wrist_adduction_range needs wrist_adduction"):
+        HandOptions(wrist_adduction_range=0.3)
+    with pytest.raises(ValidationError):
+        HandOptions(wrist_adduction=True, wrist_adduction_range=0.0)
+    assert HandOptions().joint_limits == rh8d.joint_limits(rh8d.ACTUATED_JOINTS)
+    wide = HandOptions(wrist_adduction=True)
+    assert wide.joint_limits == rh8d.joint_limits(wide.actuated_joints)
+
+
+def test_adduction_range_narrows_only_that_joints_targets() -> None:
+    options = HandOptions(wrist_adduction=True, wrist_adduction_range=0.2)
+    lower, upper = options.joint_limits
+    full_lower, full_upper = rh8d.joint_limits(options.actuated_joints)
+    assert (lower[17], upper[17]) == (-0.2, 0.2)
+    assert (lower[:17], upper[:17]) == (full_lower[:17], full_upper[:17])
+    targets = build_task(options).joint_targets(torch.tensor([[0.5] * 18]))[0]
+    assert float(targets[17]) == pytest.approx(0.1)
+    full_targets = build_task(HandOptions(wrist_adduction=True)).joint_targets(
+        torch.tensor([[0.5] * 18]))[0]
+    assert torch.equal(targets[:17], full_targets[:17])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_narrowed_adduction_rolls_the_palm_less(backend: str) -> None:
+    """Full action over a 0.2 rad range: the servo holds the joint at 0.2 rad (checked
+    in the helper) and the object slides less far than at the full 0.785 rad."""
+    level = _final_object_y(backend, 0.0, span=0.2)
+    small = _final_object_y(backend, 1.0, span=0.2) - level
+    assert 0.0 <= small < _final_object_y(backend, 1.0) - level
