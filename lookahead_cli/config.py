@@ -164,6 +164,8 @@ def format_validation_error(exc: ValidationError, prefix: str = "") -> str:
         return f"{loc}: unknown field"
     if err["type"] == "missing":
         return f"{loc}: required field is missing"
+    if isinstance(value, dict):  # a model's own check: the reason says what is wrong
+        return f"{loc}: {err['msg']}"
     return f"{loc}: {value!r}: {err['msg']}"
 
 

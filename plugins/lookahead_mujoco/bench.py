@@ -16,7 +16,6 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from lookahead_rh8d import rh8d
 
 from .options import MuJoCoOptions
 from .scene import build_model

@@ -123,7 +123,7 @@ class HandOptions(Options):
                              "keeps the paper's 6 actuators)")
         if self.wrist_adduction_range != ADDUCTION_LIMIT and not self.wrist_adduction:
             raise ValueError("wrist_adduction_range needs wrist_adduction: true (the paper's "
-                             "hand holds that joint fixed)")
+                             "hand holds that joint fixed; leave the range at its default, 0.7854)")
         return self
 
     @property

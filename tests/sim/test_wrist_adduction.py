@@ -11,6 +11,7 @@ from lookahead_rh8d.actuation import build_task
 from lookahead_rh8d.options import HandOptions
 from pydantic import ValidationError
 
+from lookahead_cli.config import format_validation_error
 from tests.fakes.hands import BACKENDS, make_hand_batch
 
 
@@ -61,8 +62,12 @@ def test_adduction_rolls_the_palm_about_the_wrist_to_fingertip_axis(backend: str
 
 
 def test_adduction_range_needs_adduction_and_leaves_the_default_limits() -> None:
-    with pytest.raises(ValidationError, match="wrist_adduction_range needs wrist_adduction"):
+    with pytest.raises(ValidationError, match="wrist_adduction_range needs wrist_adduction") \
+            as caught:
         HandOptions(wrist_adduction_range=0.3)
+    # a model's own check reads as one line, without the whole options dict
+    line = format_validation_error(caught.value, "sim.options")
+    assert line.startswith("sim.options: ") and "{" not in line and "\n" not in line
     with pytest.raises(ValidationError):
         HandOptions(wrist_adduction=True, wrist_adduction_range=0.0)
     assert HandOptions().joint_limits == rh8d.joint_limits(rh8d.ACTUATED_JOINTS)
