@@ -32,7 +32,13 @@ the signed yaw error to the goal before the step. Prints one JSON object:
   velocity over one control step (rad/s; a step-to-step reversal shows as a change near
   twice the speed), and ``action_change``, the mean |a_t - a_(t-1)| per action component.
   With ``--hold`` the hand holds its first action for the whole measurement: the same
-  figures for a still hand, the floor the physics gives.
+  figures for a still hand, the floor the physics gives;
+* how each part of the hand moves, one entry per action component or joint in state
+  order: ``action_sign_flips``, the share of steps on which that component of the
+  action changes sign (a shaking component flips often, a held one never),
+  ``joint_speed``, the mean |velocity| of each joint (rad/s), and ``joint_position_std``,
+  the spread of each joint's angle (rad). A palm that vibrates shows a high speed on a
+  small spread.
 
     python examples/benchmarks/turning.py RUN [--checkpoint step_000006553600] \\
         [--num-envs 8] [--steps 600] [--sample] [--hold] [--max-angle 1.0] [--set goal_mode=any]
@@ -125,6 +131,11 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     spin = spin_change = action_change = 0.0
     changes = 0
     held = previous = None
+    js, jv = task.layout.slice("joint_pos"), task.layout.slice("joint_vel")
+    flips = torch.zeros(task.action_size, dtype=torch.float64)
+    joint_speed = torch.zeros(js.stop - js.start, dtype=torch.float64)
+    joint_sum = torch.zeros_like(joint_speed)
+    joint_square = torch.zeros_like(joint_speed)
     restarted = torch.zeros(args.num_envs, dtype=torch.bool)
     settled, _ = face_up(torch.from_numpy(state)[:, qs].double())
     tolerance = float(sim_options.task.success_tolerance)
@@ -154,6 +165,11 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 change = (clipped - previous).abs().mean(dim=1)[~restarted]
                 action_change += float(change.sum())
                 changes += int(change.numel())
+                flipped = torch.sign(clipped) != torch.sign(previous)
+                flips += flipped[~restarted].sum(dim=0).double()
+            joint_speed += final[:, jv].abs().sum(dim=0).double()
+            joint_sum += final[:, js].sum(dim=0).double()
+            joint_square += final[:, js].double().square().sum(dim=0)
             previous, restarted = clipped, torch.zeros(args.num_envs, dtype=torch.bool)
             error = _twist_z(quat.difference(g, before))
             turn = _twist_z(quat.difference(after, before))
@@ -201,6 +217,10 @@ def _measure(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         "object_angular_speed": spin / steps if ws is not None else math.nan,
         "angular_velocity_change": spin_change / steps if ws is not None else math.nan,
         "action_change": action_change / changes if changes else math.nan,
+        "action_sign_flips": (flips / max(changes, 1)).tolist(),
+        "joint_speed": (joint_speed / steps).tolist(),
+        "joint_position_std": (joint_square / steps - (joint_sum / steps).square())
+        .clamp(min=0.0).sqrt().tolist(),
     }))
     return 0
 

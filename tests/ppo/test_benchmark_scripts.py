@@ -92,6 +92,20 @@ def test_turning_holds_the_first_action_still():
                     "--set", "goal_mode=any")
     assert data["hold"] is True and data["action_change"] == 0.0
     assert data["object_angular_speed"] >= 0.0 and data["angular_velocity_change"] >= 0.0
+    # a held action never changes sign; 18 actions and joints (wrist adduction last)
+    assert data["action_sign_flips"] == [0.0] * 18
+    assert len(data["joint_speed"]) == len(data["joint_position_std"]) == 18
+
+
+def test_turning_tells_each_joints_motion():
+    run = ROOT / "examples" / "training" / "cube-uniform-batch8-mujoco"
+    *_, data = _run("turning.py", str(run), "--num-envs", "2", "--steps", "12",
+                    "--set", "goal_mode=any")
+    flips, speed, spread = (data[k] for k in ("action_sign_flips", "joint_speed",
+                                              "joint_position_std"))
+    assert all(0.0 <= f <= 1.0 for f in flips) and max(flips) > 0.0
+    assert all(v >= 0.0 for v in speed) and max(speed) > 0.0
+    assert all(d >= 0.0 for d in spread) and max(spread) > 0.0
 
 
 def test_turning_tells_the_face_up_and_the_tilt_off_it():
