@@ -6,6 +6,7 @@ sim:
     object: cube
     actuation: full
     wrist_adduction: true
+    wrist_adduction_range: 0.7854
     density: 1.0
     size: 1.0
     num_workers: 1
@@ -139,4 +140,5 @@ curriculum:
   tilt_heading: null
   tilt_heading_spread: 0.4
   start_tolerance: null
+  task_goal_share: 0.0
   tolerance_decay: 0.85
