@@ -1,10 +1,12 @@
-"""The artifacts shipped in ``examples/pretrained``: complete, intact, loadable, small."""
+"""The artifacts shipped in ``examples/pretrained`` (and the 18-joint hand's in
+``examples/pretrained-adduction``): complete, intact, loadable, small."""
 
 from __future__ import annotations
 
 import json
 
 import pytest
+import yaml
 
 from lookahead_cli.artifacts import SOURCE_PRETRAINED
 from lookahead_cli.artifacts_ship import check_shipped
@@ -13,21 +15,29 @@ from lookahead_cli.runs import sha256_of
 OBJECTS = ("cube", "egg", "parallelepiped")
 ACTUATIONS = ("full", "under")
 PAIRS = [f"{o}-{a}" for o in OBJECTS for a in ACTUATIONS]
+#: The hand with wrist adduction actuated (18 joints, not the paper's hand): its cube
+#: artifacts, a second root for ``$LOOKAHEAD_PRETRAINED`` (docs/results.md §11).
+ADDUCTION_ROOT = SOURCE_PRETRAINED.parent / "pretrained-adduction"
+SETS = [SOURCE_PRETRAINED / p for p in PAIRS] + [ADDUCTION_ROOT / "cube-full"]
 #: The issue asks for "a few MB in all".
 MAX_TOTAL_BYTES = 8 * 1024 * 1024
 
 
-@pytest.mark.parametrize("name", PAIRS)
-def test_every_object_and_actuation_is_shipped_and_loads(name):
-    path = SOURCE_PRETRAINED / name
-    assert (path / "policy").is_dir() and (path / "dynamics").is_dir(), name
+def _set_id(path):
+    return f"{path.parent.name}/{path.name}"
+
+
+@pytest.mark.parametrize("path", SETS, ids=_set_id)
+def test_every_object_and_actuation_is_shipped_and_loads(path):
+    assert (path / "policy").is_dir() and (path / "dynamics").is_dir(), path
     check_shipped(path)  # loads both and checks they fit the policy's task
 
 
-@pytest.mark.parametrize("name", PAIRS)
-def test_shipped_files_match_their_manifest(name):
+@pytest.mark.parametrize("path", SETS, ids=_set_id)
+def test_shipped_files_match_their_manifest(path):
+    name = path.name
     for role in ("policy", "dynamics"):
-        run = SOURCE_PRETRAINED / name / role
+        run = path / role
         manifest = json.loads((run / "manifest.json").read_text())
         shipped = manifest["shipped"]
         assert shipped["command_line"].startswith("lookahead ")
@@ -43,9 +53,23 @@ def test_shipped_files_match_their_manifest(name):
             assert sha256_of(run / rel) == digest, f"{name}/{role}/{rel}"
 
 
-def test_shipped_artifacts_stay_small():
-    total = sum(p.stat().st_size for p in SOURCE_PRETRAINED.rglob("*") if p.is_file())
+@pytest.mark.parametrize("root", [SOURCE_PRETRAINED, ADDUCTION_ROOT], ids=lambda p: p.name)
+def test_shipped_artifacts_stay_small(root):
+    total = sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
     assert total < MAX_TOTAL_BYTES, f"{total / 2**20:.1f} MiB"
+
+
+def test_the_second_root_is_the_18_joint_hand_and_says_so():
+    # the default root is the paper's 17-joint hand; the second one must not pass for it
+    for role in ("policy", "dynamics"):
+        cfg = yaml.safe_load((ADDUCTION_ROOT / "cube-full" / role / "config.yaml").read_text())
+        options = (cfg["sim"]["options"] if role == "policy" else
+                   json.loads((ADDUCTION_ROOT / "cube-full" / role / "dataset.json")
+                              .read_text())["sim_options"])
+        assert options["wrist_adduction"] is True, role
+    for pair in PAIRS:
+        cfg = yaml.safe_load((SOURCE_PRETRAINED / pair / "policy" / "config.yaml").read_text())
+        assert not cfg["sim"]["options"].get("wrist_adduction", False), pair
 
 
 TRAINING_RUNS = sorted(p for p in (SOURCE_PRETRAINED.parent / "training").iterdir()
@@ -73,11 +97,8 @@ def test_shipped_training_runs_can_be_resumed(run):
     read_policy(ckpt, torch.device("cpu"))
 
 
-@pytest.mark.parametrize(("name", "at_least"), [("cube-full", 2), ("cube-under", 1)])
-def test_the_shipped_cube_policies_turn_the_cube_to_yaw_goals(name, at_least):
-    # the behaviour the re-shipped cube policies are for (docs/results.md §11, fourth
-    # and fifth sessions: about 2 and 1 yaw goals per episode over 32-64 episodes); 4
-    # episodes of the deterministic policy on PyBullet should reach some
+def _goals_reached(run, goal_mode, episodes):
+    """Goals per episode of a shipped policy played deterministically on its simulator."""
     import torch
 
     from lookahead_cli import checks, registry
@@ -85,15 +106,30 @@ def test_the_shipped_cube_policies_turn_the_cube_to_yaw_goals(name, at_least):
     from lookahead_cli.config import SimulatorChoice, load_choice
     from lookahead_cli.evaluation import PolicyController, evaluate
 
-    run = SOURCE_PRETRAINED / name / "policy"
     saved = read_run_config(run)
     sim = SimulatorChoice.model_validate(saved["sim"])
-    sim.options["task"] = {**sim.options.get("task", {}), "goal_mode": "vertical"}
+    sim.options["task"] = {**sim.options.get("task", {}), "goal_mode": goal_mode}
     _entry, factory, options = load_choice(sim, "sim")
     policy = registry.load("policy", saved["policy"]["name"]).load(run / "policy",
                                                                   torch.device("cpu"))
     controller = PolicyController(factory.make_task(options), policy, True, "ppo")
-    with checks.make_env(factory, options, 4, 0) as env:
-        episodes = evaluate(env, controller, 4, 0, torch.device("cpu"))
-    reached = [e.successes for e in episodes]
+    with checks.make_env(factory, options, min(episodes, 8), 0) as env:
+        played = evaluate(env, controller, episodes, 0, torch.device("cpu"))
+    return [e.successes for e in played]
+
+
+@pytest.mark.parametrize(("name", "at_least"), [("cube-full", 2), ("cube-under", 1)])
+def test_the_shipped_cube_policies_turn_the_cube_to_yaw_goals(name, at_least):
+    # the behaviour the re-shipped cube policies are for (docs/results.md §11, fourth
+    # and fifth sessions: about 2 and 1 yaw goals per episode over 32-64 episodes); 4
+    # episodes of the deterministic policy on PyBullet should reach some
+    reached = _goals_reached(SOURCE_PRETRAINED / name / "policy", "vertical", 4)
     assert sum(reached) >= at_least, reached
+
+
+def test_the_18_joint_cube_policy_reaches_the_papers_goals():
+    # the second root's policy is there because it reaches uniform 3-D goals on PyBullet
+    # (docs/results.md §11, sixteenth session: 0.46-0.48 per episode over 64 and 128
+    # starts; 3 goals in these 8 episodes), which no 17-joint policy here does (0.00-0.04)
+    reached = _goals_reached(ADDUCTION_ROOT / "cube-full" / "policy", "any", 8)
+    assert sum(reached) >= 1, reached
