@@ -18,7 +18,8 @@ PAIRS = [f"{o}-{a}" for o in OBJECTS for a in ACTUATIONS]
 #: The hand with wrist adduction actuated (18 joints, not the paper's hand): its cube
 #: artifacts, a second root for ``$LOOKAHEAD_PRETRAINED`` (docs/results.md §11).
 ADDUCTION_ROOT = SOURCE_PRETRAINED.parent / "pretrained-adduction"
-SETS = [SOURCE_PRETRAINED / p for p in PAIRS] + [ADDUCTION_ROOT / "cube-full"]
+ADDUCTION_SET = ADDUCTION_ROOT / "cube-full"
+SETS = [SOURCE_PRETRAINED / p for p in PAIRS] + [ADDUCTION_SET]
 #: The issue asks for "a few MB in all".
 MAX_TOTAL_BYTES = 8 * 1024 * 1024
 
@@ -62,10 +63,10 @@ def test_shipped_artifacts_stay_small(root):
 def test_the_second_root_is_the_18_joint_hand_and_says_so():
     # the default root is the paper's 17-joint hand; the second one must not pass for it
     for role in ("policy", "dynamics"):
-        cfg = yaml.safe_load((ADDUCTION_ROOT / "cube-full" / role / "config.yaml").read_text())
-        options = (cfg["sim"]["options"] if role == "policy" else
-                   json.loads((ADDUCTION_ROOT / "cube-full" / role / "dataset.json")
-                              .read_text())["sim_options"])
+        run = ADDUCTION_SET / role
+        options = (yaml.safe_load((run / "config.yaml").read_text())["sim"]["options"]
+                   if role == "policy" else
+                   json.loads((run / "dataset.json").read_text())["sim_options"])
         assert options["wrist_adduction"] is True, role
     for pair in PAIRS:
         cfg = yaml.safe_load((SOURCE_PRETRAINED / pair / "policy" / "config.yaml").read_text())
@@ -131,5 +132,5 @@ def test_the_18_joint_cube_policy_reaches_the_papers_goals():
     # the second root's policy is there because it reaches uniform 3-D goals on PyBullet
     # (docs/results.md §11, sixteenth session: 0.46-0.48 per episode over 64 and 128
     # starts; 3 goals in these 8 episodes), which no 17-joint policy here does (0.00-0.04)
-    reached = _goals_reached(ADDUCTION_ROOT / "cube-full" / "policy", "any", 8)
+    reached = _goals_reached(ADDUCTION_SET / "policy", "any", 8)
     assert sum(reached) >= 1, reached
