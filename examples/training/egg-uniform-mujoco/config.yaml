@@ -6,6 +6,7 @@ sim:
     object: egg
     actuation: full
     wrist_adduction: true
+    wrist_adduction_range: 0.7854
     density: 1.0
     size: 1.0
     num_workers: 1
