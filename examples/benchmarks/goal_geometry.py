@@ -2,8 +2,12 @@
 
 A box resting on a face of a level palm can take any yaw but no tilt; pitching the palm
 (the hand's wrist flexion, +-0.785 rad, docs/rh8d-facts) adds tilts about one horizontal
-axis; actuating wrist adduction too (``wrist_adduction``, the "about xy" rows) tilts it
-about both. A goal farther than the success tolerance from every such pose can only be
+axis; a palm free to tilt about both horizontal axes (the "about xy" rows) can match every
+goal. This hand's wrist adduction (``wrist_adduction``, the "about zy" rows) is not a roll:
+its hinge turns the level palm about its normal (the world's vertical), so with flexion it
+tips the palm sideways by at most asin(sin 0.785 sin 0.785) = 0.52 rad, and only while
+pitched (wrist rotation, the roll about the wrist-to-fingertip axis, is fixed in the
+paper and here). A goal farther than the success tolerance from every such pose can only be
 reached with the object held off its face by the fingers. This script draws goals from a
 task's goal families and prints, for each, the share within a few distances of the
 nearest flat-on-the-palm pose, with a level palm and with the wrist's pitch.
@@ -38,15 +42,21 @@ DISTANCES = (0.1, 0.2, 0.3)
 
 def _palm_down(wrist_range: float, axis: str, pitches: int) -> torch.Tensor:
     """``[p, 3]``: the palm's down direction ``rot(-z)`` over a grid of wrist angles
-    about ``axis``: ``"x"``, ``"y"`` or ``"xy"`` (adduction about x after flexion about
-    y, both within the range: the hand with ``wrist_adduction`` actuated)."""
+    about ``axis``: ``"x"``, ``"y"``, ``"xy"`` (a roll about x after the pitch about y,
+    both within the range: a palm that tilts freely about both horizontal axes) or
+    ``"zy"`` (a turn about the vertical after the pitch: this hand with
+    ``wrist_adduction`` actuated, whose adduction hinge comes before flexion in the chain
+    and turns the level palm about its normal, the world's z)."""
     t = torch.linspace(-wrist_range, wrist_range, pitches if wrist_range > 0 else 1,
                        dtype=torch.float64)
-    if axis == "xy":
+    if axis in ("xy", "zy"):
         flex, add = (g.flatten() for g in torch.meshgrid(t, t, indexing="ij"))
     else:
         flex = t if axis == "y" else torch.zeros_like(t)
         add = t if axis == "x" else torch.zeros_like(t)
+    if axis == "zy":  # rot_z(add) rot_y(flex) (-z) = (-sin f cos a, -sin f sin a, -cos f)
+        return torch.stack([-torch.sin(flex) * torch.cos(add), -torch.sin(flex) * torch.sin(add),
+                            -torch.cos(flex)], dim=1)
     # rot_x(add) rot_y(flex) (-z) = (-sin f, cos f sin a, -cos f cos a)
     return torch.stack([-torch.sin(flex), torch.cos(flex) * torch.sin(add),
                         -torch.cos(flex) * torch.cos(add)], dim=1)
@@ -56,10 +66,11 @@ def distance_to_flat(q: torch.Tensor, wrist_range: float, axis: str,
                      pitches: int = 181, chunk: int = 4096) -> torch.Tensor:
     """``[n]``: angle (rad) from each orientation ``q`` ``[n, 4]`` to the nearest pose
     with a face of the box flat on a palm tilted by at most ``wrist_range`` about the
-    world's horizontal ``axis`` (``"x"``, ``"y"``, or ``"xy"`` for both; the grid is
-    ``pitches`` a side, coarser for ``"xy"``)."""
+    world's horizontal ``axis`` (``"x"``, ``"y"``, ``"xy"`` for both, or ``"zy"`` for
+    this hand's adduction and flexion; the grid is ``pitches`` a side, coarser for the
+    two-angle ones)."""
     q = q.to(torch.float64)
-    down = _palm_down(wrist_range, axis, pitches if axis != "xy" else min(pitches, 41))
+    down = _palm_down(wrist_range, axis, pitches if len(axis) == 1 else min(pitches, 41))
     eye = torch.eye(3, dtype=torch.float64)
     out = []
     for part in q.split(chunk):
@@ -87,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     for mode in ("any", "isaacgymenvs"):
         q = sample_goal_family(mode, args.samples, torch.Generator().manual_seed(args.seed))
         rows = [("level", 0.0, "x")] + [(f"pitch +-{WRIST_RANGE:.2f} about {a}",
-                                         WRIST_RANGE, a) for a in ("x", "y", "xy")]
+                                         WRIST_RANGE, a) for a in ("x", "y", "xy", "zy")]
         for label, reach, axis in rows:
             d = distance_to_flat(q, reach, axis)
             shares = " ".join(f"{float((d <= x).double().mean()):<8.3f}" for x in DISTANCES)

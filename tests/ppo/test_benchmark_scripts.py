@@ -179,6 +179,9 @@ def test_goal_geometry_measures_how_many_goals_a_flat_box_can_match():
     assert level["share_within"]["0.1"] < pitched["share_within"]["0.1"]
     # both wrist axes reach every face-down pose (the cube's faces are 90 degrees apart)
     assert rows[("any", True, "xy")]["share_within"]["0.1"] > 0.99
+    # this hand's adduction turns the palm about its normal: between flexion alone and both
+    zy = rows[("any", True, "zy")]["share_within"]["0.1"]
+    assert pitched["share_within"]["0.1"] + 0.2 < zy < 0.9
     assert 0.0 < level["mean"] < 1.0
 
 
@@ -205,6 +208,10 @@ def test_goal_geometry_distance_to_a_flat_pose():
                          quat.multiply(quat.from_axis_angle(y, torch.tensor([0.4])), yawed))
     assert d(both, 0.5, "xy") < 0.02  # the 41 x 41 grid's spacing is 0.025 rad
     assert d(both, 0.5, "x") > 0.2 and d(both, 0.5, "y") > 0.2
+    # this hand's adduction (a turn about the vertical, then the pitch) tips the palm
+    # sideways only while it is pitched: it takes the two-axis tilt, not a pure roll
+    assert d(both, 0.7854, "zy") < 0.03
+    assert d(tilted, 0.7854, "zy") > 0.2
 
 
 def test_tilt_axes_refuses_a_missing_checkpoint_in_one_line():
@@ -314,3 +321,32 @@ def test_model_ranking_runs_the_simulator_against_a_shipped_model(tmp_path):
     message = _refusal("model_ranking.py", "--policy-run", str(policy), "--oracle-run",
                        str(learned), "--dynamics-run", str(learned), "--dataset", str(data))
     assert "not an oracle run" in message
+
+
+def test_tilt_reach_finds_the_wrists_pitch():
+    *_, report = _run("tilt_reach.py", "--hands", "17", "--axes", "y", "--angles", "0.3",
+                      "--starts", "1", "--population", "32", "--iterations", "2",
+                      "--horizon", "30")
+    (row,) = report["results"]
+    # a 0.3 rad pitch is flexion's own motion: the search reaches it in two rounds
+    assert (row["hand"], row["axis"], row["goals"], row["reached"]) == (17, "y", 1, 1)
+    assert row["closest"][0] <= 0.1
+
+
+def test_tilt_reach_hold_action_targets_the_joints_where_they_are():
+    import numpy as np
+    import torch
+
+    from lookahead_cli import registry
+
+    reach = _load_script("tilt_reach")
+    sim = registry.load("simulator", "mujoco")
+    task = sim.make_task(sim.Options())
+    lo, hi = task.joint_targets(-torch.ones(1, task.action_size))[0], \
+        task.joint_targets(torch.ones(1, task.action_size))[0]
+    q = (lo + 0.25 * (hi - lo)).numpy()
+    state = np.zeros((1, task.layout.size), dtype=np.float32)
+    state[0, task.layout.slice("joint_pos")] = q
+    action = torch.from_numpy(reach.hold_action(task, state))
+    assert torch.allclose(task.joint_targets(action)[0], torch.from_numpy(q), atol=1e-5)
+    assert torch.allclose(action, torch.full_like(action, -0.5), atol=1e-5)

@@ -12,6 +12,7 @@ from lookahead_rh8d.options import HandOptions
 from pydantic import ValidationError
 
 from lookahead_cli.config import format_validation_error
+from lookahead_cli.task import quat
 from tests.fakes.hands import BACKENDS, make_hand_batch
 
 
@@ -30,13 +31,15 @@ def test_adduction_needs_full_actuation() -> None:
         HandOptions(wrist_adduction=True, actuation="under")
 
 
-def _final_object_y(backend: str, adduction: float, span: float = 0.7854) -> float:
-    """Object y after 2 s with the fingers open, the wrist level in flexion and
-    adduction commanded to ``adduction`` (an action in [-1, 1]) over targets +-``span``."""
+def _settle(backend: str, adduction: float, span: float = 0.7854
+            ) -> tuple[float, torch.Tensor, torch.Tensor]:
+    """Object y and its orientation before and after 2 s with the fingers open, the wrist
+    level in flexion and adduction commanded to ``adduction`` (an action in [-1, 1]) over
+    targets +-``span``."""
     batch = make_hand_batch(backend, wrist_adduction=True, wrist_adduction_range=span,
                             reset_joint_noise=0.0, reset_position_noise=0.0,
                             task={"goal_mode": "vertical"})
-    batch.reset(seed=0)
+    first_state, _goal = batch.reset(seed=0)
     sl = batch.task.layout.slices()
     assert batch.task.action_size == 18 and sl["joint_pos"].stop - sl["joint_pos"].start == 18
     action = -np.ones((1, 18), dtype=np.float32)
@@ -46,19 +49,35 @@ def _final_object_y(backend: str, adduction: float, span: float = 0.7854) -> flo
         out = batch.step(action)
     joint = float(out["state"][0, sl["joint_pos"]][17])
     y = float(out["state"][0, sl["object_pos"]][1])
+    before = torch.as_tensor(first_state[:, sl["object_quat"]], dtype=torch.float64)
+    after = torch.as_tensor(out["state"][:, sl["object_quat"]], dtype=torch.float64)
     batch.close()
     assert joint == pytest.approx(adduction * span, abs=0.02)  # the servo holds it
-    return y
+    return y, before, after
+
+
+def _final_object_y(backend: str, adduction: float, span: float = 0.7854) -> float:
+    return _settle(backend, adduction, span)[0]
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_adduction_rolls_the_palm_about_the_wrist_to_fingertip_axis(backend: str) -> None:
-    """The palm rolled toward the little finger (+y) carries the object that way, and
-    toward the thumb (-y) the other way: the axis is horizontal along x, unlike
-    flexion's (about y)."""
+def test_adduction_swings_the_palm_toward_the_thumb_or_the_little_finger(backend: str) -> None:
+    """Adduction one way carries the object toward the little finger (+y), the other way
+    toward the thumb (-y)."""
     level = _final_object_y(backend, 0.0)
     assert _final_object_y(backend, 1.0) - level > 0.01
     assert _final_object_y(backend, -1.0) - level < -0.01
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_adduction_turns_the_level_palm_about_its_normal_not_a_roll(backend: str) -> None:
+    """The hinge comes before flexion in the chain with its axis normal to the palm: with
+    flexion level it turns the palm (and the object on it) about the vertical, leaving the
+    object's up direction where it was. A roll about the wrist-to-fingertip axis is wrist
+    rotation's, fixed here as in the paper (docs/simulator.md)."""
+    _y, before, after = _settle(backend, 1.0)
+    assert float(quat.rotation_distance(after, before)[0]) > 0.3  # it turned ...
+    assert float(quat.tilt_distance(after, before)[0]) < 0.1  # ... about the vertical
 
 
 def test_adduction_range_needs_adduction_and_leaves_the_default_limits() -> None:
