@@ -1,16 +1,16 @@
 seed: 0
 device: auto
-dataset: /work/runs/s16/pbWcol/transitions.h5
+dataset: /work/runs/dyn/col600/transitions.h5
 dynamics:
   name: modular
   options:
     hidden_size: 256
     num_blocks: 3
-    dropout: 0.2
+    dropout: 0.0
     learning_rate: 0.001
     weight_decay: 0.0
-    batch_size: 512
-    max_epochs: 25
+    batch_size: 1024
+    max_epochs: 30
     steps_per_epoch: 0
     patience: 10
     min_improvement: 0.001
