@@ -32,6 +32,8 @@ import numpy as np
 import torch
 
 from lookahead_cli import registry
+from lookahead_cli.contracts import TransitionOracle
+from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
 
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0)}
@@ -106,12 +108,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    sim = registry.load("simulator", args.sim)
+    try:
+        sim = registry.load("simulator", args.sim)
+    except UserError as exc:
+        parser.error(str(exc))
     hands = [int(h) for h in args.hands.split(",")]
     axes = args.axes.split(",")
     angles = [float(a) for a in args.angles.split(",")]
     if any(h not in (17, 18) for h in hands) or any(a not in AXES for a in axes):
         parser.error("--hands from 17,18; --axes from x,y")
+    if not all(0.0 < a <= math.pi for a in angles):
+        parser.error("--angles must lie in (0, pi]")
+    if min(args.starts, args.iterations, args.elites) < 1 or args.population < args.elites:
+        parser.error("need --starts, --iterations, --elites >= 1 and --population >= --elites")
+    if not 1 <= args.knots <= args.horizon:
+        parser.error("need 1 <= --knots <= --horizon")
+    if not isinstance(sim, TransitionOracle):
+        parser.error(f"simulator {args.sim!r} has no oracle (make_oracle) to search through")
     results = []
     for hand in hands:
         options = sim.Options.model_validate({

@@ -350,3 +350,9 @@ def test_tilt_reach_hold_action_targets_the_joints_where_they_are():
     action = torch.from_numpy(reach.hold_action(task, state))
     assert torch.allclose(task.joint_targets(action)[0], torch.from_numpy(q), atol=1e-5)
     assert torch.allclose(action, torch.full_like(action, -0.5), atol=1e-5)
+
+
+def test_tilt_reach_refuses_bad_input_in_one_line():
+    assert "no oracle" in _refusal("tilt_reach.py", "--sim", "gym")
+    assert "unknown simulator plugin" in _refusal("tilt_reach.py", "--sim", "nope")
+    assert "--knots" in _refusal("tilt_reach.py", "--knots", "0")
