@@ -108,7 +108,7 @@ def test_adduction_range_narrows_only_that_joints_targets() -> None:
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_a_narrowed_adduction_rolls_the_palm_less(backend: str) -> None:
+def test_a_narrowed_adduction_turns_the_palm_less(backend: str) -> None:
     """Full action over a 0.2 rad range: the servo holds the joint at 0.2 rad (checked
     in the helper) and the object slides less far than at the full 0.785 rad."""
     level = _final_object_y(backend, 0.0, span=0.2)
