@@ -1,6 +1,6 @@
 seed: 0
 device: auto
-dataset: /work/runs/dyn/col600/transitions.h5
+dataset: /work/runs/s19/col600/transitions.h5
 dynamics:
   name: modular
   options:

@@ -105,14 +105,14 @@ policy:
     save_best_after: 20
     keep_checkpoints: 1000
 num_envs: 256
-steps: 3276800
+steps: 655360
 keep_transitions: false
 max_transitions: null
 torch_threads: 1
 print_every_s: 30.0
 demos: null
 max_demos: 200000
-init_from: examples/training/cube-uniform-wide-mujoco/checkpoints/step_000042598400
+init_from: examples/training/cube-uniform-wide-mujoco/checkpoints/last
 curriculum:
   enabled: false
   stages:
