@@ -86,7 +86,10 @@ def _pick(found: list[tuple[int, Path]], every: int, budget: int | None
 
 
 def _frozen(curriculum: dict[str, Any]) -> GoalCurriculumOptions:
-    return GoalCurriculumOptions.model_validate({**curriculum, "window": _FROZEN_WINDOW})
+    """The run's curriculum held at a level: no promotion, and episodes from spawns only
+    (restarts are a training distribution, never evaluated)."""
+    return GoalCurriculumOptions.model_validate(
+        {**curriculum, "window": _FROZEN_WINDOW, "restarts": {"share": 0.0}})
 
 
 def _summary(stats: list[EpisodeResult], max_steps: int) -> dict[str, Any]:

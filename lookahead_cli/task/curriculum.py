@@ -43,6 +43,55 @@ Stage = Literal["yaw", "tilt", "yaw_tilt", "face_down", "roll", "faces", "any"]
 MAX_REST_TILT = math.acos(1.0 / math.sqrt(3.0))
 
 
+class RestartOptions(Options):
+    """Training episodes that start from states training itself reached (a start
+    curriculum, after Go-Explore's restarts and the reverse curricula of Florensa et al.
+    2017): the simulator keeps an archive of states in which the object is held tilted
+    off the palm, a pose a policy reaches rarely from a spawn, and starts a share of its
+    episodes there, with a goal drawn as at any episode start. Evaluation, collection and
+    planning always start from spawns."""
+
+    share: float = Field(
+        0.0, ge=0, lt=1, description="Share of training episodes that start from an "
+        "archived state instead of a spawn, episode by episode at random, once the archive "
+        "holds a state (0: off, every episode from a spawn).",
+    )
+    min_tilt: float = Field(
+        0.15, ge=0, le=MAX_REST_TILT, description="A state joins the archive only when "
+        "the object lies at least this far (rad) off resting on a face of its bounding "
+        "box on the palm, measured against the palm's normal (so an object lying flat on "
+        "a pitched palm is not tilted).",
+    )
+    max_speed: float = Field(
+        0.05, gt=0, description="... and its linear speed is at most this (m/s): held, "
+        "not falling.",
+    )
+    max_angular_speed: float = Field(
+        3.0, gt=0, description="... and its angular speed at most this (rad/s), where the "
+        "state holds the object's angular velocity.",
+    )
+    max_distance: float = Field(
+        0.04, gt=0, description="... and it lies within this distance (m) of its spawn "
+        "point (the task's fall_distance is 0.20).",
+    )
+    capacity: int = Field(
+        4096, gt=0, description="States the archive holds; once full, each new state "
+        "replaces the oldest.",
+    )
+    add_per_step: int = Field(
+        4, gt=0, description="At most this many qualifying states join the archive per "
+        "control step, drawn at random among the step's, so that one long hold does not "
+        "fill it.",
+    )
+    pool: int = Field(
+        64, gt=0, description="States each worker process holds to start episodes from, "
+        "drawn again from the archive every refresh_every control steps.",
+    )
+    refresh_every: int = Field(
+        64, gt=0, description="Control steps between redraws of the workers' pools.",
+    )
+
+
 class GoalCurriculumOptions(Options):
     """A goal curriculum: stages of goal families, each widening in angle."""
 
@@ -124,6 +173,11 @@ class GoalCurriculumOptions(Options):
         0.8, gt=0, lt=1, description="Factor on the training tolerance at each promotion "
         "(with start_tolerance).",
     )
+    restarts: RestartOptions = Field(
+        default_factory=RestartOptions, description="Episodes started from archived "
+        "states of training itself (share 0: off). Needs enabled; for the task's own goals "
+        "throughout, use stages [any] with start_angle pi.",
+    )
 
     @classmethod
     def frozen(cls, stage: Stage, max_angle: float, min_angle: float) -> GoalCurriculumOptions:
@@ -138,6 +192,9 @@ class GoalCurriculumOptions(Options):
             raise ValueError("curriculum.min_angle must be below start_angle")
         if self.demote_at is not None and self.demote_at >= self.promote_at:
             raise ValueError("curriculum.demote_at must be below promote_at")
+        if self.restarts.share > 0 and not self.enabled:
+            raise ValueError("curriculum.restarts.share needs curriculum.enabled: true "
+                             "(stages [any] with start_angle pi keeps the task's goals)")
         if self.start_tolerance is not None and self.start_tolerance >= self.start_angle:
             raise ValueError("curriculum.start_tolerance must be below start_angle: a goal "
                              "within the tolerance would count as reached when drawn")

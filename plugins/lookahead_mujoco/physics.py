@@ -176,6 +176,35 @@ class MuJoCoPhysics:
         self.hold_tendons(i, joint_pos)
         mujoco.mj_forward(m, d)
 
+    def load_state(self, i: int, row: np.ndarray) -> None:
+        """Copy ``i`` from scratch at the physical state of one task-state ``row``: joint
+        positions and velocities, the object's pose and velocities (its angular velocity
+        zero when the state has none), no contact or warm start carried over. The
+        servos' setpoints, which the state leaves out, are put where they hold each
+        joint at its velocity (``kp (s - q) = kv qdot``, a servo tracking its ramp; ``s =
+        q`` with the velocity feed-forward), the tendon motors where they hold the
+        fingers at their positions and velocities."""
+        sc, m, d = self.scene, self.model, self.datas[i]
+        row = np.asarray(row, dtype=np.float64)
+        n = len(sc.qpos)
+        mujoco.mj_resetData(m, d)
+        d.qpos[sc.qpos] = row[:n]
+        d.qvel[sc.dof] = row[n:2 * n]
+        base, p, v = 2 * n, sc.obj_qpos, sc.obj_dof
+        quat = row[base + 3:base + 7]
+        quat = quat / (float(np.linalg.norm(quat)) or 1.0)
+        d.qpos[p:p + 3] = row[base:base + 3]
+        d.qpos[p + 3:p + 7] = to_mujoco_quat(quat)
+        d.qvel[v:v + 3] = row[base + 7:base + 10]
+        if self.angular:  # the state's angular velocity is in the world frame
+            d.qvel[v + 3:v + 6] = rotation_matrix(quat).T @ row[base + 10:base + 13]
+        k = self.pos_local
+        self.setpoint[i] = np.clip(row[:n][k] + sc.servo_lag * row[n:2 * n][k],
+                                   self.lower[k], self.upper[k])
+        d.act[sc.servo_act] = self.setpoint[i]
+        self.hold_tendons(i, row[:n], row[n:2 * n])
+        mujoco.mj_forward(m, d)
+
     def hold_tendons(self, i: int, joint_pos: np.ndarray,
                      joint_vel: np.ndarray | None = None) -> None:
         """Put copy ``i``'s tendon motors (when they are actuator state) where they hold

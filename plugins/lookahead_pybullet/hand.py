@@ -235,6 +235,28 @@ class HandSim:
             self.theta = np.zeros(len(TENDONS))
         self._place_object(obj_pos.tolist(), obj_quat.tolist())
 
+    def load_state(self, row: np.ndarray) -> None:
+        """Set the client from one task-state ``row``: joint positions and velocities, the
+        object's pose and linear velocity (angular velocity when the state holds it, else
+        zero), with no contact left over (the object is moved away and collision
+        detection run first, as at a reset). Motor targets are left to the next step's
+        command."""
+        cid, n = self.cid, len(self.joints)
+        row = np.asarray(row, dtype=np.float64)
+        for k, j in enumerate(self.joints):
+            pb.resetJointState(self.hand, j, float(row[k]), float(row[n + k]),
+                               physicsClientId=cid)
+        base = 2 * n
+        pos, quat, lin = row[base:base + 3], row[base + 3:base + 7], row[base + 7:base + 10]
+        ang = row[base + 10:base + 13] if self.angular else np.zeros(3)
+        pb.resetBasePositionAndOrientation(self.obj, FAR_AWAY, (0.0, 0.0, 0.0, 1.0),
+                                           physicsClientId=cid)
+        pb.performCollisionDetection(physicsClientId=cid)
+        norm = float(np.linalg.norm(quat)) or 1.0
+        pb.resetBasePositionAndOrientation(self.obj, pos.tolist(), (quat / norm).tolist(),
+                                           physicsClientId=cid)
+        pb.resetBaseVelocity(self.obj, lin.tolist(), ang.tolist(), physicsClientId=cid)
+
     def lowest_point(self, quat: np.ndarray) -> float:
         """How far below its centre the object reaches in orientation ``quat``."""
         rot = np.asarray(pb.getMatrixFromQuaternion(quat.tolist())).reshape(3, 3)
@@ -298,6 +320,10 @@ class PyBulletPhysics:
               obj_quat: np.ndarray) -> None:
         """See :meth:`HandSim.reset`."""
         self.sims[i].reset(joint_pos, obj_pos, obj_quat)
+
+    def load_state(self, i: int, row: np.ndarray) -> None:
+        """See :meth:`HandSim.load_state`."""
+        self.sims[i].load_state(row)
 
     def read(self, i: int, out: np.ndarray) -> None:
         """See :meth:`HandSim.read`."""

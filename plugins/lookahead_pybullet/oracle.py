@@ -14,10 +14,9 @@ warm-start impulses) is where the oracle differs from the environment it mimics;
 from __future__ import annotations
 
 import numpy as np
-import pybullet as pb
 from lookahead_rh8d.actuation import build_task, commands, write_action_tail
 
-from .hand import FAR_AWAY, HandSim
+from .hand import HandSim
 from .options import PyBulletOptions
 
 
@@ -35,23 +34,6 @@ class PyBulletOracle:
         self._physics = physics
         self.sim: HandSim = physics.sims[0]
         self._task = build_task(options)
-        self._n = len(self.sim.joints)
-
-    def _set(self, row: np.ndarray) -> None:
-        sim, cid, n = self.sim, self.sim.cid, self._n
-        for k, j in enumerate(sim.joints):
-            pb.resetJointState(sim.hand, j, float(row[k]), float(row[n + k]),
-                               physicsClientId=cid)
-        base = 2 * n
-        pos, quat, lin = row[base:base + 3], row[base + 3:base + 7], row[base + 7:base + 10]
-        ang = row[base + 10:base + 13] if sim.angular else np.zeros(3)
-        pb.resetBasePositionAndOrientation(sim.obj, FAR_AWAY, (0.0, 0.0, 0.0, 1.0),
-                                           physicsClientId=cid)
-        pb.performCollisionDetection(physicsClientId=cid)
-        norm = float(np.linalg.norm(quat)) or 1.0
-        pb.resetBasePositionAndOrientation(sim.obj, pos.tolist(), (quat / norm).tolist(),
-                                           physicsClientId=cid)
-        pb.resetBaseVelocity(sim.obj, lin.tolist(), ang.tolist(), physicsClientId=cid)
 
     def next_states(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
         """Each row's next state after one control step from that row alone."""
@@ -60,7 +42,7 @@ class PyBulletOracle:
         out = np.empty(state.shape, dtype=np.float32)
         command = commands(self._task, state, action)
         for i in range(len(state)):
-            self._set(state[i])
+            self.sim.load_state(state[i])
             self.sim.apply(command[i])
             self.sim.simulate()
             self.sim.read(out[i])

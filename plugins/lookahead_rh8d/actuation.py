@@ -41,10 +41,15 @@ def under_joint_action() -> list[int]:
     return out
 
 
+def spawn_point(options: HandOptions) -> tuple[float, float, float]:
+    """Where the object rests on the level palm (m, world frame): its spawn point."""
+    return (0.0, 0.0, resting_half_height(options.object, options.size))
+
+
 def build_task(options: HandOptions) -> InHandTask:
     """The in-hand task of these options (no simulator started, no simulator imported)."""
     lower, upper = options.joint_limits
-    spawn = (0.0, 0.0, resting_half_height(options.object, options.size))
+    spawn = spawn_point(options)
     if options.actuation == "full":
         return InHandTask(options.task, lower, upper, len(lower), spawn)
     return InHandTask(options.task, lower, upper, len(UNDER_POSITION_JOINTS) + len(TENDONS),

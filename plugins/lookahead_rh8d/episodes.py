@@ -54,6 +54,10 @@ class HandPhysics(Protocol):
     def read(self, i: int, out: np.ndarray) -> None:
         """Copy ``i``'s physical state into ``out`` (one state row)."""
 
+    def load_state(self, i: int, row: np.ndarray) -> None:
+        """Copy ``i`` at the physical state of one task-state ``row`` (from scratch: no
+        contact carried over); what the state leaves out is the backend's to choose."""
+
     def lowest_point(self, quat: np.ndarray) -> float:
         """How far below its centre the object reaches in orientation ``quat``."""
 
@@ -110,6 +114,9 @@ class EnvBatch:
         self.spawn = physics.spawn
         self.max_steps = options.task.max_episode_steps
         self._all = np.arange(k)
+        #: states a share of episodes start from (set_restart_pool); none: spawns only
+        self._restart_pool = np.zeros((0, layout.size), dtype=np.float32)
+        self._restart_share = 0.0
         self._np: list[np.random.Generator] = []
         self._torch: list[torch.Generator] = []
         self.seed(0)
@@ -153,8 +160,37 @@ class EnvBatch:
         self.goal[i] = self._scored.sample_goal(current, self.goal_level,
                                                 self._torch[i]).numpy()
 
+    def set_restart_pool(self, pool: np.ndarray, share: float) -> None:
+        """Start a ``share`` of later episodes from one of ``pool``'s states ``[P, S]``
+        (drawn uniformly; an empty pool or share 0: spawns only)."""
+        self._restart_pool = np.asarray(pool, dtype=np.float32).reshape(
+            -1, self.task.layout.size)
+        self._restart_share = float(share)
+
+    def _restart(self, i: int) -> bool:
+        """Start environment ``i``'s episode from a pool state, if it draws one."""
+        if self._restart_share <= 0.0:  # no draw at all: the spawns' streams unchanged
+            return False
+        rng = self._np[i]
+        if rng.random() >= self._restart_share or not len(self._restart_pool):
+            return False
+        row = self._restart_pool[rng.integers(len(self._restart_pool))]
+        self.physics.load_state(i, row)
+        self.physics.read(i, self.state[i])
+        self.state[i, self.prev] = row[self.prev]
+        if self.command is not None:
+            self.state[i, self.command] = row[self.command]
+        return True
+
     def reset_one(self, i: int) -> None:
-        """Start a new episode in environment ``i``: joints, object, goal, statistics."""
+        """Start a new episode in environment ``i``: joints, object (from a spawn, or
+        from a restart pool's state), goal, statistics."""
+        self.ep_return[i] = 0.0
+        self.ep_length[i] = 0
+        self.ep_successes[i] = 0
+        if self._restart(i):
+            self._new_goal(i)
+            return
         o = self.options
         rng = self._np[i]
         orientation = self.task.sample_spawn(self._torch[i]).double().numpy()
@@ -175,9 +211,6 @@ class EnvBatch:
         if self.command is not None:  # the first command holds the reset pose
             self.state[i, self.command] = prev
         self._new_goal(i)
-        self.ep_return[i] = 0.0
-        self.ep_length[i] = 0
-        self.ep_successes[i] = 0
 
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Reset every environment (reseeding first when ``seed`` is given)."""

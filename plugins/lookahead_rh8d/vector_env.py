@@ -27,8 +27,9 @@ from lookahead_cli.contracts import StepResult, VectorEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task.curriculum import GoalCurriculum, GoalCurriculumOptions, GoalLevel
 
-from .actuation import build_task
+from .actuation import build_task, spawn_point
 from .episodes import EnvBatch, PhysicsBuilder
+from .restarts import StateArchive
 
 _INFO_KEYS = ("final_state", "success", "episode_return", "episode_length",
               "episode_successes")
@@ -64,6 +65,9 @@ def _worker(conn: Any, builder: PhysicsBuilder, env_ids: list[int]) -> None:
                 conn.send(("ok", batch.reset(arg)))
             elif cmd == "goal_level":
                 batch.set_goal_level(None if arg is None else GoalLevel.from_json(arg))
+                conn.send(("ok", None))
+            elif cmd == "restart_pool":
+                batch.set_restart_pool(*arg)
                 conn.send(("ok", None))
             elif cmd == "render":
                 conn.send(("ok", batch.render(*arg)))
@@ -187,6 +191,9 @@ class HandVectorEnv(VectorEnv):
         self.action_size = self.task.action_size
         self.curriculum: GoalCurriculum | None = None
         self._level_changed = False
+        #: held, tilted states a share of training episodes start from (curriculum.restarts)
+        self.archive: StateArchive | None = None
+        self._rows_since_pool = 0
 
     # ------------------------------------------------------------------ curriculum
 
@@ -200,12 +207,32 @@ class HandVectorEnv(VectorEnv):
 
     def _record_goals(self, out: dict[str, np.ndarray]) -> None:
         """Feed the step's goal outcomes to the curriculum; a new level reaches every
-        copy before the next step, so levels do not depend on the number of workers."""
+        copy before the next step, so levels do not depend on the number of workers.
+        With restarts, offer the step's true next states to the archive (not those of
+        episodes that ended in a fall)."""
         if self.curriculum is None:
             return
         success, done = out["success"], out["terminated"] | out["truncated"]
         if self.curriculum.record(int(success.sum()), int((done & ~success).sum())):
             self._level_changed = True
+        if self.archive is not None:
+            self.archive.offer(out["final_state"], ~out["terminated"])
+            self._rows_since_pool += len(success)
+
+    def _send_restart_pools(self, force: bool = False) -> None:
+        """Hand every worker a fresh draw of archived states to start episodes from,
+        every ``refresh_every`` steps' worth of rows, once no step is in flight."""
+        if self.archive is None or self._in_flight:
+            return
+        o = self.archive.options
+        if not force and self._rows_since_pool < o.refresh_every * self.num_envs:
+            return
+        self._rows_since_pool = 0
+        if self._local is not None:
+            self._local.set_restart_pool(self.archive.draw(o.pool), o.share)
+        elif self._remotes:
+            self._gather("restart_pool", [(self.archive.draw(o.pool), o.share)
+                                          for _ in self._remotes])
 
     def _send_goal_level(self) -> None:
         """Send a changed level once no step is in flight (between whole steps)."""
@@ -231,10 +258,24 @@ class HandVectorEnv(VectorEnv):
         self.curriculum = GoalCurriculum(options, tolerance)
         self._level_changed = True
         self._send_goal_level()
+        restarts = options.restarts
+        self.archive = None
+        if restarts.share > 0:
+            adduction = (self.options.actuated_joints.index("wrist_adduction")
+                         if "wrist_adduction" in self.options.actuated_joints else None)
+            self.archive = StateArchive(restarts, self.task.layout, spawn_point(self.options),
+                                        adduction, seed=self._seed)
+            self._send_restart_pools(force=True)
 
     def curriculum_state(self) -> dict[str, Any]:
-        """The goal curriculum's progress (empty without a curriculum), for checkpoints."""
-        return {} if self.curriculum is None else self.curriculum.state_dict()
+        """The goal curriculum's progress (empty without a curriculum) and the restart
+        archive, for checkpoints."""
+        if self.curriculum is None:
+            return {}
+        state = self.curriculum.state_dict()
+        if self.archive is not None:
+            state["restart_archive"] = self.archive.state_dict()
+        return state
 
     def load_curriculum_state(self, state: dict[str, Any]) -> None:
         """Continue a curriculum from :meth:`curriculum_state`'s output."""
@@ -243,10 +284,19 @@ class HandVectorEnv(VectorEnv):
         self.curriculum.load_state_dict(state)
         self._level_changed = True
         self._send_goal_level()
+        if self.archive is not None and state.get("restart_archive"):
+            self.archive.load_state_dict(state["restart_archive"])
+            self._send_restart_pools(force=True)
 
     def curriculum_metrics(self) -> dict[str, float]:
-        """The curriculum's stage, widest goal distance and share of goals reached."""
-        return {} if self.curriculum is None else self.curriculum.metrics()
+        """The curriculum's stage, widest goal distance and share of goals reached (and,
+        with restarts, the archive's size and tilt)."""
+        if self.curriculum is None:
+            return {}
+        out = self.curriculum.metrics()
+        if self.archive is not None:
+            out.update(self.archive.metrics())
+        return out
 
     @property
     def num_workers(self) -> int:
@@ -285,6 +335,7 @@ class HandVectorEnv(VectorEnv):
         if not self._seeded:
             self.reset()
         self._send_goal_level()
+        self._send_restart_pools()
         if self._local is not None:
             out = self._local.step(action)
         else:
@@ -322,6 +373,7 @@ class HandVectorEnv(VectorEnv):
         if not self._seeded:
             self.reset()
         self._send_goal_level()
+        self._send_restart_pools()
         if self._local is not None:
             self._pending_local = (group, action)
         else:

@@ -106,3 +106,27 @@ def test_benchmark_learn_refuses_a_directory_without_checkpoints(tmp_path):
     result = runner.invoke(app, ["benchmark", "learn", str(tmp_path / "x")])
     assert result.exit_code == 2
     assert "checkpoints" in result.output and "Traceback" not in result.output
+
+
+RESTARTS = ["--set", "curriculum.restarts.share=0.5",
+            "--set", "curriculum.restarts.min_tilt=0.0",
+            "--set", "curriculum.restarts.max_speed=1.0",
+            "--set", "curriculum.restarts.refresh_every=1"]
+
+
+def test_restarts_are_logged_checkpointed_resumed_and_not_evaluated(tmp_path):
+    run = tmp_path / "run"
+    args = ["train-policy", *HAND, *RESTARTS, "--set", "policy.options.save_every=1"]
+    result = runner.invoke(app, [*args, "--steps", "64", "--run-dir", str(run)])
+    assert result.exit_code == 0, result.output
+    rows = _rows(run)
+    assert rows[-1]["restart_archive_size"] > 0
+    archive = _trainer(run)["curriculum"]["restart_archive"]
+    assert archive["size"] == rows[-1]["restart_archive_size"]
+    result = runner.invoke(app, ["train-policy", "--resume", str(run), "--steps", "96", "--json"])
+    assert result.exit_code == 0, result.output
+    # the resumed run kept the archive it had and added to it
+    assert _trainer(run)["curriculum"]["restart_archive"]["added"] > archive["added"]
+    result = runner.invoke(app, ["benchmark", "learn", str(run), "--episodes", "2",
+                                 "--num-envs", "2", "--json", "--run-dir", str(tmp_path / "b")])
+    assert result.exit_code == 0, result.output
