@@ -213,6 +213,12 @@ def start_curriculum(env: VectorEnv, options: GoalCurriculumOptions, sim: str) -
     """
     if not isinstance(env, CurriculumEnv):
         raise UserError(f"curriculum.enabled: simulator '{sim}' offers no goal curriculum")
+    if options.window < env.num_envs:
+        err_console.print(
+            f"warning: curriculum.window {options.window} is below num_envs {env.num_envs}: "
+            "copies that reach the time limit together fill the window with misses in one "
+            "step, so the level swings (docs/training.md, *Turning the object*)",
+            highlight=False, soft_wrap=True)
     env.set_curriculum(options)
 
 

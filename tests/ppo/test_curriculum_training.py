@@ -130,3 +130,11 @@ def test_restarts_are_logged_checkpointed_resumed_and_not_evaluated(tmp_path):
     result = runner.invoke(app, ["benchmark", "learn", str(run), "--episodes", "2",
                                  "--num-envs", "2", "--json", "--run-dir", str(tmp_path / "b")])
     assert result.exit_code == 0, result.output
+
+
+def test_a_window_below_the_number_of_copies_is_warned_about(tmp_path):
+    result = runner.invoke(app, ["train-policy", *HAND, "--steps", "32",
+                                 "--set", "curriculum.window=1",
+                                 "--run-dir", str(tmp_path / "run")])
+    assert result.exit_code == 0, result.output
+    assert "curriculum.window 1 is below num_envs 2" in result.output
