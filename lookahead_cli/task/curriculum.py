@@ -62,6 +62,18 @@ class RestartOptions(Options):
         "box on the palm, measured against the palm's normal (so an object lying flat on "
         "a pitched palm is not tilted).",
     )
+    tilt_heading: float | None = Field(
+        None, ge=-math.pi, le=math.pi, description="... and, when set, it is tilted about "
+        "an axis whose heading (rad, from the world's x axis toward its y axis) lies "
+        "within tilt_heading_spread of this one or of the opposite heading (the axis is "
+        "the palm's normal crossed with the object's nearest body axis): 0 keeps tilts "
+        "toward the thumb or the little finger, the ones the paper's palm cannot pitch. "
+        "None: any axis.",
+    )
+    tilt_heading_spread: float = Field(
+        0.4, gt=0, le=math.pi / 2, description="Half-width (rad) of the headings kept "
+        "about tilt_heading (unused without it).",
+    )
     max_speed: float = Field(
         0.05, gt=0, description="... and its linear speed is at most this (m/s): held, "
         "not falling.",

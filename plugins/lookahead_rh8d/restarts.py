@@ -3,12 +3,13 @@
 :class:`StateArchive` lives in the vector environment's own process and sees every
 control step's true next states (``final_state``). A state qualifies when the object is
 held (slow, near its spawn point) at least ``min_tilt`` off resting on a face of its
-bounding box *on the palm*: the tilt is measured against the palm's normal, which for
-this hand is ``rot_z(adduction) rot_y(flexion) z`` (docs/simulator.md, *The second wrist
-axis*; ``tests/sim/test_restarts.py`` checks it in both backends), so an object lying flat
-on a pitched palm does not count. Up to ``add_per_step`` qualifying states a step join a
-ring of ``capacity`` states; the workers are handed ``pool`` states each, redrawn every
-``refresh_every`` steps, and start a ``share`` of their episodes from one of them
+bounding box *on the palm*, optionally about an axis of one heading only. The tilt is
+measured against the palm's normal, for this hand ``rot_z(adduction) rot_y(-flexion) z``
+(positive flexion raises the palm's +x, fingertip, side; ``tests/sim/test_restarts.py``
+checks it in both backends), so an object lying flat on a pitched palm does not count.
+Up to ``add_per_step`` qualifying states a step join a ring of ``capacity`` states; the
+workers are handed ``pool`` states each, redrawn every ``refresh_every`` steps, and start
+a ``share`` of their episodes from one of them
 (:meth:`~lookahead_rh8d.episodes.EnvBatch.set_restart_pool`).
 
 The archive is part of the curriculum's checkpoint state (its rows as base64 float32),
@@ -29,7 +30,7 @@ from lookahead_cli.task.curriculum import RestartOptions
 def palm_normals(joint_pos: np.ndarray, adduction_index: int | None) -> np.ndarray:
     """The palm's unit normal (world frame) for joint positions ``[B, J]``: ``rot_z(a)
     rot_y(-f) z`` with ``f`` wrist flexion (the first actuated joint; positive flexion
-    lowers the palm's +x side) and ``a`` wrist adduction (0 when it is held)."""
+    raises the palm's +x side) and ``a`` wrist adduction (0 when it is held)."""
     f = joint_pos[:, 0].astype(np.float64)
     a = (np.zeros_like(f) if adduction_index is None
          else joint_pos[:, adduction_index].astype(np.float64))
@@ -50,15 +51,37 @@ def _body_axes(quat: np.ndarray) -> np.ndarray:
     ], axis=1)
 
 
-def palm_tilt(state: np.ndarray, layout: StateLayout,
-              adduction_index: int | None) -> np.ndarray:
-    """How far (rad) the object is from resting on a face on the palm, per row ``[B]``:
-    the angle between the palm's normal and the object's body axis nearest to it (0
-    lying flat, at most ``arccos(1/sqrt(3))``)."""
+def palm_tilt_and_axis(state: np.ndarray, layout: StateLayout,
+                       adduction_index: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """How far (rad) the object is from resting on a face on the palm, per row ``[B]``
+    (the angle between the palm's normal and the object's body axis nearest to it: 0
+    lying flat, at most ``arccos(1/sqrt(3))``), and the unit axis ``[B, 3]`` (world
+    frame) it is tilted about, ``normal x body axis`` (zero where it lies flat)."""
     normal = palm_normals(state[:, layout.slice("joint_pos")], adduction_index)
     axes = _body_axes(state[:, layout.slice("object_quat")])
-    cos = np.abs(np.einsum("bkj,bj->bk", axes, normal)).max(axis=1)
-    return np.arccos(np.clip(cos, 0.0, 1.0))
+    dots = np.einsum("bkj,bj->bk", axes, normal)
+    nearest = np.abs(dots).argmax(axis=1)
+    rows = np.arange(len(dots))
+    tilt = np.arccos(np.clip(np.abs(dots[rows, nearest]), 0.0, 1.0))
+    body = axes[rows, nearest] * np.sign(dots[rows, nearest])[:, None]
+    axis = np.cross(normal, body)
+    norm = np.linalg.norm(axis, axis=1, keepdims=True)
+    return tilt, np.where(norm > 1e-9, axis / np.maximum(norm, 1e-12), 0.0)
+
+
+def palm_tilt(state: np.ndarray, layout: StateLayout,
+              adduction_index: int | None) -> np.ndarray:
+    """The first half of :func:`palm_tilt_and_axis`: the tilt on the palm (rad) ``[B]``."""
+    return palm_tilt_and_axis(state, layout, adduction_index)[0]
+
+
+def heading_within(axis: np.ndarray, heading: float, spread: float) -> np.ndarray:
+    """Whether each axis ``[B, 3]``'s heading in the horizontal plane lies within
+    ``spread`` of ``heading`` or of the opposite heading (an axis and its negative tilt
+    the object the two ways across the same line) ``[B]``."""
+    angle = np.arctan2(axis[:, 1], axis[:, 0]) - heading
+    off = np.abs((angle + np.pi / 2) % np.pi - np.pi / 2)  # distance to the line, [0, pi/2]
+    return off <= spread
 
 
 class StateArchive:
@@ -87,7 +110,10 @@ class StateArchive:
     def qualifies(self, state: np.ndarray) -> np.ndarray:
         """Which rows of ``state`` ``[B, S]`` may join the archive ``[B]`` (bool)."""
         o, lay = self.options, self.layout
-        ok = palm_tilt(state, lay, self.adduction_index) >= o.min_tilt
+        tilt, axis = palm_tilt_and_axis(state, lay, self.adduction_index)
+        ok = tilt >= o.min_tilt
+        if o.tilt_heading is not None:
+            ok &= heading_within(axis, o.tilt_heading, o.tilt_heading_spread)
         ok &= np.linalg.norm(state[:, lay.slice("object_linvel")], axis=1) <= o.max_speed
         if lay.has("object_angvel"):
             ok &= (np.linalg.norm(state[:, lay.slice("object_angvel")], axis=1)

@@ -12,7 +12,7 @@ from lookahead_mujoco.options import MuJoCoOptions
 from lookahead_mujoco.plugin import MuJoCoSimulator
 from lookahead_rh8d.actuation import build_task, spawn_point
 from lookahead_rh8d.options import HandOptions
-from lookahead_rh8d.restarts import StateArchive, palm_tilt
+from lookahead_rh8d.restarts import StateArchive, palm_tilt, palm_tilt_and_axis
 from pydantic import ValidationError
 
 from lookahead_cli.stages.learn import _frozen
@@ -74,9 +74,10 @@ def test_load_state_puts_a_copy_at_a_state(backend: str) -> None:
     batch.close()
 
 
-def _row(layout, tilt: float = 0.3, speed: float = 0.0, offset: float = 0.0) -> np.ndarray:
+def _row(layout, tilt: float = 0.3, speed: float = 0.0, offset: float = 0.0,
+         about=(1.0, 0.0, 0.0)) -> np.ndarray:
     row = np.zeros(layout.size, dtype=np.float32)
-    axis = torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64)
+    axis = torch.tensor([about], dtype=torch.float64)
     row[layout.slice("object_quat")] = quat.from_axis_angle(
         axis, torch.tensor([tilt], dtype=torch.float64))[0].numpy()
     row[layout.slice("object_pos")] = np.array(spawn_point(HandOptions())) + [offset, 0, 0]
@@ -106,6 +107,23 @@ def test_the_archive_keeps_held_tilted_states_in_a_ring() -> None:
     np.testing.assert_array_equal(again.rows, archive.rows)
     np.testing.assert_array_equal(again.draw(10), archive.draw(10))  # same draws on
     assert again.metrics()["restart_archive_size"] == 3
+
+
+def test_the_archive_can_keep_tilts_about_one_heading_only() -> None:
+    """tilt_heading 0 keeps tilts about the world's x axis either way (toward the thumb
+    or the little finger), not those about y, which the palm's pitch gives."""
+    layout = build_task(HandOptions()).layout
+    spawn = np.array(spawn_point(HandOptions()))
+    rows = np.stack([_row(layout), _row(layout, tilt=-0.3), _row(layout, about=(0, 1, 0)),
+                     _row(layout, about=(0.8, 0.6, 0)), _row(layout, about=(0.95, 0.31, 0))])
+    tilt, axis = palm_tilt_and_axis(rows, layout, None)
+    np.testing.assert_allclose(tilt, 0.3, atol=1e-5)
+    np.testing.assert_allclose(np.abs(axis[0]), [1, 0, 0], atol=1e-5)
+    anyway = StateArchive(RestartOptions(share=0.5), layout, spawn, None, 0)
+    assert anyway.qualifies(rows).all()
+    x_only = StateArchive(RestartOptions(share=0.5, tilt_heading=0.0), layout, spawn, None, 0)
+    # headings 0, 180 (the negative tilt), 90, 36.9 and 18 degrees; spread 0.4 rad = 22.9
+    assert x_only.qualifies(rows).tolist() == [True, True, False, False, True]
 
 
 def test_restarts_need_the_curriculum_and_are_never_evaluated() -> None:
