@@ -145,6 +145,8 @@ curriculum:
   restarts:
     share: 0.0
     min_tilt: 0.15
+    tilt_heading: null
+    tilt_heading_spread: 0.4
     max_speed: 0.05
     max_angular_speed: 3.0
     max_distance: 0.04

@@ -142,3 +142,15 @@ curriculum:
   start_tolerance: null
   task_goal_share: 0.0
   tolerance_decay: 0.85
+  restarts:
+    share: 0.0
+    min_tilt: 0.15
+    tilt_heading: null
+    tilt_heading_spread: 0.4
+    max_speed: 0.05
+    max_angular_speed: 3.0
+    max_distance: 0.04
+    capacity: 4096
+    add_per_step: 4
+    pool: 64
+    refresh_every: 64
