@@ -288,7 +288,13 @@ class CurriculumEnv(Protocol):
     """
 
     def set_curriculum(self, options: GoalCurriculumOptions) -> None:
-        """Draw goals by a curriculum from now on (before the first reset)."""
+        """Draw goals by a curriculum from now on (before the first reset).
+
+        ``options.restarts`` (``share`` above 0: start that share of episodes from
+        archived states) is part of the request: a simulator that cannot set its copies
+        to a state must refuse it with a :class:`~lookahead_cli.errors.UserError`
+        rather than ignore it.
+        """
         ...
 
     def curriculum_state(self) -> dict[str, Any]:
