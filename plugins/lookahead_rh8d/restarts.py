@@ -22,8 +22,11 @@ import base64
 from typing import Any
 
 import numpy as np
+import torch
 
 from lookahead_cli.contracts import StateLayout
+from lookahead_cli.errors import UserError
+from lookahead_cli.task import quat
 from lookahead_cli.task.curriculum import RestartOptions
 
 
@@ -38,17 +41,13 @@ def palm_normals(joint_pos: np.ndarray, adduction_index: int | None) -> np.ndarr
     return np.stack([np.cos(a) * sf, np.sin(a) * sf, np.cos(f)], axis=1)
 
 
-def _body_axes(quat: np.ndarray) -> np.ndarray:
+def _body_axes(quat_xyzw: np.ndarray) -> np.ndarray:
     """The object's body axes in the world frame, ``[B, 3 (axis), 3 (xyz)]``, from
-    ``(x, y, z, w)`` quaternions ``[B, 4]``."""
-    q = quat.astype(np.float64)
-    q = q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
-    x, y, z, w = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)], 1),
-        np.stack([2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)], 1),
-        np.stack([2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)], 1),
-    ], axis=1)
+    ``(x, y, z, w)`` quaternions ``[B, 4]`` (the core's :func:`quat.rotate`, as
+    :func:`~lookahead_cli.task.curriculum.face_up` finds them)."""
+    q = quat.normalize(torch.as_tensor(quat_xyzw, dtype=torch.float64))
+    eye = torch.eye(3, dtype=torch.float64).expand(len(q), 3, 3)
+    return quat.rotate(q[:, None, :].expand(len(q), 3, 4), eye).numpy()
 
 
 def palm_tilt_and_axis(state: np.ndarray, layout: StateLayout,
@@ -160,13 +159,18 @@ class StateArchive:
         """Continue from :meth:`state_dict`'s output.
 
         Raises:
-            ValueError: the saved rows have another width than this task's states.
+            UserError: the saved rows are unreadable or have another width than this
+                task's states.
         """
         if int(state["columns"]) != self.layout.size:
-            raise ValueError(f"the restart archive holds {state['columns']}-value states; "
-                             f"this task's have {self.layout.size}")
-        rows = np.frombuffer(base64.b64decode(state["rows"]), dtype=np.float32)
-        rows = rows.reshape(-1, self.layout.size)[: self.options.capacity]
+            raise UserError(f"the restart archive holds {state['columns']}-value states; "
+                            f"this task's have {self.layout.size}")
+        try:
+            rows = np.frombuffer(base64.b64decode(state["rows"], validate=True),
+                                 dtype=np.float32).reshape(-1, self.layout.size)
+        except ValueError as exc:  # binascii.Error is a ValueError
+            raise UserError(f"the checkpoint's restart archive is unreadable: {exc}") from None
+        rows = rows[: self.options.capacity]
         self.rows[:] = 0.0
         self.rows[:len(rows)] = rows
         self.size = len(rows)

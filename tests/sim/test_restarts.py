@@ -15,6 +15,7 @@ from lookahead_rh8d.options import HandOptions
 from lookahead_rh8d.restarts import StateArchive, palm_tilt, palm_tilt_and_axis
 from pydantic import ValidationError
 
+from lookahead_cli.errors import UserError
 from lookahead_cli.stages.learn import _frozen
 from lookahead_cli.task import quat
 from lookahead_cli.task.curriculum import GoalCurriculumOptions, RestartOptions, face_up
@@ -107,6 +108,10 @@ def test_the_archive_keeps_held_tilted_states_in_a_ring() -> None:
     np.testing.assert_array_equal(again.rows, archive.rows)
     np.testing.assert_array_equal(again.draw(10), archive.draw(10))  # same draws on
     assert again.metrics()["restart_archive_size"] == 3
+    with pytest.raises(UserError, match="restart archive is unreadable"):
+        again.load_state_dict({**saved, "rows": saved["rows"][:-3] + "!!!"})
+    with pytest.raises(UserError, match="holds 7-value states"):
+        again.load_state_dict({**saved, "columns": 7})
 
 
 def test_the_archive_can_keep_tilts_about_one_heading_only() -> None:
