@@ -214,6 +214,34 @@ def test_goal_geometry_distance_to_a_flat_pose():
     assert d(tilted, 0.7854, "zy") > 0.2
 
 
+def test_goal_geometry_for_the_egg_lying_on_its_side():
+    import torch
+
+    from lookahead_cli.task import quat
+
+    geometry = _load_script("goal_geometry")
+    x, y, z = torch.eye(3).unsqueeze(1)
+    d = lambda q, reach, axis: float(  # noqa: E731
+        geometry.distance_to_flat(q, reach, axis, shape="egg")[0])
+    yawed = quat.from_axis_angle(z, torch.tensor([1.0]))
+    spun = quat.multiply(yawed, quat.from_axis_angle(x, torch.tensor([2.0])))
+    assert d(yawed, 0.0, "x") < 1e-6 and d(spun, 0.0, "x") < 1e-6  # it rolls and turns freely
+    raised = quat.from_axis_angle(y, torch.tensor([0.5]))  # its long axis raised by 0.5 rad
+    assert d(raised, 0.0, "x") == pytest.approx(0.5, abs=1e-6)
+    assert d(raised, 0.7854, "y") < 1e-2  # the pitched palm takes it ...
+    # ... a roll about x only in part: asin(sin 0.5 cos 0.785)
+    assert d(raised, 0.7854, "x") == pytest.approx(math.asin(math.sin(0.5) * math.cos(0.7854)),
+                                                   abs=1e-4)
+    on_end = quat.from_axis_angle(y, torch.tensor([math.pi / 2]))
+    assert d(on_end, 0.7854, "y") == pytest.approx(math.pi / 2 - 0.7854, abs=1e-2)
+    *_, report = _run("goal_geometry.py", "--samples", "2000", "--object", "egg")
+    assert report["object"] == "egg"
+    rows = {(r["goal_mode"], r["wrist_range"] > 0, r["axis"]): r for r in report["rows"]}
+    # the egg's free spin: far more goals within reach of the paper's pitching palm than
+    # a box's (about 0.6 against 0.16)
+    assert rows[("any", True, "y")]["share_within"]["0.1"] > 0.45
+
+
 def test_tilt_axes_refuses_a_missing_checkpoint_in_one_line():
     run = ROOT / "examples" / "training" / "cube-roll-mujoco"
     err = _refusal("tilt_axes.py", str(run), "--checkpoint", "step_000000000001")
