@@ -128,6 +128,14 @@ def test_the_shipped_cube_policies_turn_the_cube_to_yaw_goals(name, at_least):
     assert sum(reached) >= at_least, reached
 
 
+def test_the_shipped_egg_policy_reaches_the_papers_goals_on_the_papers_hand():
+    # re-shipped because it reaches uniform 3-D goals on the 17-joint hand on PyBullet
+    # (docs/results.md §11, twenty-first session: 0.59 per episode over 64; the egg,
+    # which rolls, can match 60% of them lying on its side against the cube's 16%)
+    reached = _goals_reached(SOURCE_PRETRAINED / "egg-full" / "policy", "any", 8)
+    assert sum(reached) >= 1, reached
+
+
 def test_the_18_joint_cube_policy_reaches_the_papers_goals():
     # the second root's policy is there because it reaches uniform 3-D goals on PyBullet
     # (docs/results.md §11, sixteenth session: 0.46-0.48 per episode over 64 and 128

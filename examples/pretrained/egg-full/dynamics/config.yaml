@@ -1,17 +1,17 @@
 seed: 0
 device: auto
-dataset: runs/egg-full-ppo/transitions.h5
+dataset: /work/runs/s21/colE/transitions.h5
 dynamics:
   name: modular
   options:
     hidden_size: 256
     num_blocks: 3
-    dropout: 0.2
+    dropout: 0.0
     learning_rate: 0.001
     weight_decay: 0.0
-    batch_size: 512
-    max_epochs: 25
-    steps_per_epoch: 400
+    batch_size: 1024
+    max_epochs: 30
+    steps_per_epoch: 0
     patience: 10
     min_improvement: 0.001
     lr_decay_patience: 4
@@ -19,7 +19,7 @@ dynamics:
     grad_clip: 10.0
     joint_hidden_size: 32
     joint_num_blocks: 2
-    joint_embedding_size: 4
+    joint_embedding_size: 0
     joint_actuator: null
     joint_loss_weight: 0.5
 split:
@@ -38,4 +38,4 @@ plot_steps: 200
 plot_restart_every: 20
 check_simulator: true
 tensorboard: true
-torch_threads: 2
+torch_threads: 1
