@@ -128,11 +128,12 @@ def test_the_shipped_cube_policies_turn_the_cube_to_yaw_goals(name, at_least):
     assert sum(reached) >= at_least, reached
 
 
-def test_the_shipped_egg_policy_reaches_the_papers_goals_on_the_papers_hand():
-    # re-shipped because it reaches uniform 3-D goals on the 17-joint hand on PyBullet
-    # (docs/results.md §11, twenty-first session: 0.59 per episode over 64; the egg,
-    # which rolls, can match 60% of them lying on its side against the cube's 16%)
-    reached = _goals_reached(SOURCE_PRETRAINED / "egg-full" / "policy", "any", 8)
+@pytest.mark.parametrize("name", ["egg-full", "egg-under"])
+def test_the_shipped_egg_policies_reach_the_papers_goals_on_the_papers_hand(name):
+    # re-shipped because they reach uniform 3-D goals on the paper's hand on PyBullet
+    # (docs/results.md §11, twenty-first session: 0.59 and 0.69 per episode over 64; the
+    # egg, which rolls, can match 60% of them lying on its side against the cube's 16%)
+    reached = _goals_reached(SOURCE_PRETRAINED / name / "policy", "any", 8)
     assert sum(reached) >= 1, reached
 
 

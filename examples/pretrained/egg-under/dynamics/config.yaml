@@ -1,22 +1,27 @@
 seed: 0
 device: auto
-dataset: runs/egg-under-ppo/transitions.h5
+dataset: /work/runs/s21/colEU/transitions.h5
 dynamics:
-  name: mlp
+  name: modular
   options:
     hidden_size: 256
     num_blocks: 3
-    dropout: 0.2
+    dropout: 0.0
     learning_rate: 0.001
     weight_decay: 0.0
-    batch_size: 512
-    max_epochs: 20
-    steps_per_epoch: 400
+    batch_size: 1024
+    max_epochs: 30
+    steps_per_epoch: 0
     patience: 10
     min_improvement: 0.001
     lr_decay_patience: 4
     lr_decay_factor: 0.5
     grad_clip: 10.0
+    joint_hidden_size: 32
+    joint_num_blocks: 2
+    joint_embedding_size: 0
+    joint_actuator: null
+    joint_loss_weight: 0.5
 split:
   val: 0.1
   test: 0.1
