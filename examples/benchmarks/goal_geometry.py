@@ -43,6 +43,8 @@ from lookahead_cli.task.inhand import sample_goal_family
 #: wrist flexion's range (rad), docs/rh8d-facts.md (joint8: -0.7854 .. 0.7854)
 WRIST_RANGE = 0.7854
 DISTANCES = (0.1, 0.2, 0.3)
+#: a box lying on a face (the cube, the parallelepiped) or the egg lying on its side
+SHAPES = ("box", "egg")
 
 
 def _palm_down(wrist_range: float, axis: str, pitches: int) -> torch.Tensor:
@@ -75,6 +77,8 @@ def distance_to_flat(q: torch.Tensor, wrist_range: float, axis: str,
     both, or ``"zy"`` for this hand's adduction and flexion; the grid is ``pitches`` a
     side, coarser for the two-angle ones), or with the egg (``shape="egg"``) lying on
     its side there."""
+    if shape not in SHAPES:
+        raise ValueError(f"shape must be one of {SHAPES}, got {shape!r}")
     q = q.to(torch.float64)
     down = _palm_down(wrist_range, axis, pitches if len(axis) == 1 else min(pitches, 41))
     eye = torch.eye(3, dtype=torch.float64)
@@ -98,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=200_000, help="goals per family")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--object", choices=("box", "egg"), default="box",
+    parser.add_argument("--object", choices=SHAPES, default="box",
                         help="a box on a face (the cube, the parallelepiped) or the egg on "
                              "its side")
     args = parser.parse_args(argv)

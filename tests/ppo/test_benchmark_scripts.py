@@ -234,6 +234,8 @@ def test_goal_geometry_for_the_egg_lying_on_its_side():
                                                    abs=1e-4)
     on_end = quat.from_axis_angle(y, torch.tensor([math.pi / 2]))
     assert d(on_end, 0.7854, "y") == pytest.approx(math.pi / 2 - 0.7854, abs=1e-2)
+    with pytest.raises(ValueError, match="shape must be one of"):
+        geometry.distance_to_flat(yawed, 0.0, "x", shape="sphere")
     *_, report = _run("goal_geometry.py", "--samples", "2000", "--object", "egg")
     assert report["object"] == "egg"
     rows = {(r["goal_mode"], r["wrist_range"] > 0, r["axis"]): r for r in report["rows"]}
