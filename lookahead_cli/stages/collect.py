@@ -78,6 +78,9 @@ class CollectConfig(CommandConfig):
                          "environment and shard; shards are merged at the end.")
     out: Optional[Path] = Field(None, description="The dataset file (default: "
                                 "<run>/transitions.h5).")
+    torch_threads: int | None = Field(1, ge=1, description="torch CPU threads of this "
+                                      "process (None: torch's default), where the policy "
+                                      "runs when workers is 1; each worker process uses one.")
 
 
 def resolve(layers: Layers) -> CollectConfig:
@@ -107,6 +110,10 @@ def collect(cfg: CollectConfig, run_dir: Path | None = None,
         UserError: a config, policy or output that fails.
     """
     check_run_dir(run_dir, force)
+    if cfg.torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(cfg.torch_threads)
     pr = None
     if cfg.dynamics_run is not None and cfg.policy_run is None:
         raise UserError("collect with --dynamics-run plans with a policy: give --policy-run")

@@ -151,3 +151,25 @@ def test_fit_refuses_a_dataset_whose_layout_differs_from_its_simulator(fake_plug
     line = result.output.strip()
     assert "\n" not in line and "odd.h5" in line and "simulator 'fakelin'" in line
     assert TINY_LINEAR_LAYOUT.describe() in line and TINY_LAYOUT.describe() in line
+
+
+def test_collect_takes_torch_threads_like_the_other_stages(fake_plugins, tmp_path):
+    import torch
+    import yaml
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        result = runner.invoke(app, ["collect", "--sim", "fakelin", "--transitions", "16",
+                                     "--num-envs", "4", "--set", "torch_threads=1",
+                                     "--run-dir", str(tmp_path / "run"), "--json"])
+        assert _json(result)["transitions"] == 16
+        assert torch.get_num_threads() == 1
+        resolved = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+        assert resolved["torch_threads"] == 1
+        bad = runner.invoke(app, ["collect", "--sim", "fakelin", "--transitions", "16",
+                                  "--set", "torch_threads=0", "--run-dir", str(tmp_path / "r2")])
+        assert bad.exit_code == 2 and "torch_threads" in bad.output
+        assert len(bad.output.strip().splitlines()) == 1
+    finally:
+        torch.set_num_threads(before)
