@@ -105,14 +105,14 @@ policy:
     save_best_after: 20
     keep_checkpoints: 1000
 num_envs: 256
-steps: 655360
+steps: 1638400
 keep_transitions: false
 max_transitions: null
 torch_threads: 1
 print_every_s: 30.0
 demos: null
 max_demos: 200000
-init_from: examples/training/egg-under-uniform-mujoco/checkpoints/step_000019660800
+init_from: examples/training/egg-under-uniform-mujoco/checkpoints/step_000039321600
 curriculum:
   enabled: false
   stages:
