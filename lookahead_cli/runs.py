@@ -137,6 +137,14 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+def set_torch_threads(threads: int | None) -> None:
+    """Set torch's intra-op CPU threads (a stage's ``torch_threads``); None keeps torch's."""
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)
+
+
 # --------------------------------------------------------------------------- run dir
 
 #: File of a failed run that holds the traceback.

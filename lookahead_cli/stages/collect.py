@@ -110,10 +110,7 @@ def collect(cfg: CollectConfig, run_dir: Path | None = None,
         UserError: a config, policy or output that fails.
     """
     check_run_dir(run_dir, force)
-    if cfg.torch_threads is not None:
-        import torch
-
-        torch.set_num_threads(cfg.torch_threads)
+    runs.set_torch_threads(cfg.torch_threads)
     pr = None
     if cfg.dynamics_run is not None and cfg.policy_run is None:
         raise UserError("collect with --dynamics-run plans with a policy: give --policy-run")

@@ -173,8 +173,7 @@ def _run(resolved: Resolved, cfg: FitDynamicsConfig, ds: TransitionDataset,
     sim_check = check_simulator(ds) if cfg.check_simulator else "not checked"
     splits = ds.split(val=cfg.split.val, test=cfg.split.test, seed=cfg.split.seed)
     device = runs.resolve_device(cfg.device)
-    if cfg.torch_threads is not None:
-        torch.set_num_threads(cfg.torch_threads)
+    runs.set_torch_threads(cfg.torch_threads)
     runs.seed_everything(cfg.seed)
     factory, options = resolved.factory("dynamics"), resolved.options("dynamics")
     model = factory.create(ds.layout, ds.action_size, options, device)

@@ -181,8 +181,7 @@ def learn_benchmark(layers: Layers, run_dir: Path | None = None) -> StageReport:
     if not cfg.runs:
         raise UserError("benchmark learn: give at least one train-policy run directory")
     device = runs.resolve_device(cfg.device)
-    if cfg.torch_threads is not None:
-        torch.set_num_threads(cfg.torch_threads)
+    runs.set_torch_threads(cfg.torch_threads)
     evals = [_RunEval(Path(p), cfg) for p in cfg.runs]
     plan = []
     for ev in evals:

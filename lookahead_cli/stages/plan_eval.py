@@ -106,8 +106,7 @@ def plan_eval(cfg: PlanEvalConfig, run_dir: Path | None = None) -> StageReport:
     """
     _artifacts(cfg)
     dev = runs.resolve_device(cfg.device)
-    if cfg.torch_threads is not None:
-        torch.set_num_threads(cfg.torch_threads)
+    runs.set_torch_threads(cfg.torch_threads)
     sources = Sources(cfg, dev)
     methods = ["ppo", "ppo-mpc"]
     cell = sources.cell_config(sources.objects[0], methods, {})

@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from pydantic import Field
 
 from .. import checks, layouts, runs, training
@@ -315,8 +314,7 @@ def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
            resume_from: Path | None, start_step: int,
            demos: Demonstrations | None, init_from: Path | None) -> dict[str, Any]:
     device = runs.resolve_device(cfg.device)
-    if cfg.torch_threads:
-        torch.set_num_threads(cfg.torch_threads)
+    runs.set_torch_threads(cfg.torch_threads)
     runs.seed_everything(cfg.seed)
     sim_factory, sim_opts = resolved.factory("sim"), resolved.options("sim")
     pol_factory, pol_opts = resolved.factory("policy"), resolved.options("policy")
