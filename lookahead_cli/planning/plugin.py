@@ -1,4 +1,5 @@
-"""The ``lookahead`` planner plugin: options and factory of :class:`LookaheadPlanner`."""
+"""The built-in planner plugins: ``lookahead`` (:class:`LookaheadPlanner`, the paper's
+PPO-MPC) and ``cem`` (:class:`~.cem.CEMPlanner`), their options and factories."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pydantic import BaseModel, Field, ValidationError, ValidationInfo, field_va
 from ..config import Options, format_validation_error
 from ..contracts import Discounted, DynamicsModel, PlannerPlugin, Policy, Task
 from ..errors import UserError
+from .cem import CEMPlanner
 from .lookahead import LookaheadPlanner, SelectionRule
 
 #: PPO's discount in IsaacGymEnvs' ShadowHand PPO config (``gamma: 0.99``).
@@ -162,3 +164,99 @@ class LookaheadPlannerPlugin(PlannerPlugin):
             mean_candidate=opts.mean_candidate, selection=opts.selection,
             temperature=opts.temperature,
         )
+
+
+class CEMOptions(Options):
+    """Options of the cross-entropy planner (:class:`~.cem.CEMPlanner`). Defaults: a
+    half-second plan of three knots, searched again every ten control steps, the size
+    at which the simulator-backed search reaches the paper's goals on the paper's hand
+    (docs/training.md, *A search with no policy*)."""
+
+    horizon: int = Field(30, ge=1, description="Imagined control steps per sequence (a "
+                         "multiple of knots).")
+    knots: int = Field(3, ge=1, description="Actions per sequence, each held for "
+                       "horizon / knots control steps.")
+    population: int = Field(64, ge=1, description="Sequences drawn per real state and "
+                            "iteration.")
+    elites: int = Field(8, ge=1, description="Best sequences the sampling Gaussian is "
+                        "refitted to; at most population.")
+    iterations: int = Field(3, ge=1, description="Refits per search.")
+    init_std: float = Field(0.5, gt=0.0, description="Standard deviation of the sampling "
+                            "Gaussian at each search's start (actions lie in [-1, 1]).")
+    min_std: float = Field(0.05, ge=0.0, description="Smallest standard deviation a "
+                           "refit may leave.")
+    smoothing: float = Field(0.2, ge=0.0, lt=1.0, description="Weight of the previous "
+                             "mean and std in each refit (0: the elites' alone).")
+    replan_every: int = Field(10, ge=1, description="Control steps between searches; the "
+                              "plan's actions are executed in between (at most horizon).")
+    init: Literal["policy", "zero"] = Field(
+        "policy", description="Centre of an episode's first search: policy = the policy's "
+        "mean action held over the horizon (the policy proposes, the search improves); "
+        "zero = the middle of every joint's range (no policy consulted).")
+    gamma: float = Field(1.0, ge=0.0, le=1.0, description="Discount of the imagined "
+                         "rewards over the horizon.")
+    bootstrap: Literal["after_horizon", "last_step", "none"] = Field(
+        "none", description="As the lookahead planner's: none = the imagined rewards "
+        "alone (a teacher whose policy has no trained value); after_horizon adds "
+        "gamma^H V(s_{H+1}).")
+
+    @field_validator("knots")
+    @classmethod
+    def _knots_divide_horizon(cls, value: int, info: ValidationInfo) -> int:
+        horizon = info.data.get("horizon")
+        if horizon is not None and (value > horizon or horizon % value):
+            raise ValueError(f"knots ({value}) must divide horizon ({horizon})")
+        return value
+
+    @field_validator("elites")
+    @classmethod
+    def _elites_at_most_population(cls, value: int, info: ValidationInfo) -> int:
+        n = info.data.get("population")
+        if n is not None and value > n:
+            raise ValueError(f"elites ({value}) must be at most population ({n})")
+        return value
+
+    @field_validator("replan_every")
+    @classmethod
+    def _replan_within_horizon(cls, value: int, info: ValidationInfo) -> int:
+        horizon = info.data.get("horizon")
+        if horizon is not None and value > horizon:
+            raise ValueError(f"replan_every ({value}) must be at most horizon ({horizon})")
+        return value
+
+
+class CEMPlannerPlugin(PlannerPlugin):
+    """Cross-entropy search over held-knot action sequences in the dynamics model."""
+
+    Options = CEMOptions
+    summary = ("Cross-entropy MPC: open-loop action sequences searched in the model, "
+               "replanned every few steps (with the oracle: a teacher needing no policy)")
+
+    def create(
+        self,
+        options: BaseModel,
+        task: Task,
+        policy: Policy,
+        dynamics: DynamicsModel,
+        device: torch.device,
+        seed: int,
+    ) -> CEMPlanner:
+        """A cross-entropy planner for ``task`` in ``dynamics``.
+
+        Raises:
+            UserError: options that fail validation, or incompatible networks.
+        """
+        opts = options
+        if not isinstance(opts, CEMOptions):
+            raw = opts.model_dump() if isinstance(opts, BaseModel) else opts
+            try:
+                opts = CEMOptions.model_validate(raw)
+            except ValidationError as exc:
+                raise UserError(format_validation_error(exc, "planner.options")) from exc
+        check_compatible(task, policy, dynamics)
+        return CEMPlanner(
+            task, policy, dynamics, horizon=opts.horizon, knots=opts.knots,
+            population=opts.population, elites=opts.elites, iterations=opts.iterations,
+            init_std=opts.init_std, min_std=opts.min_std, smoothing=opts.smoothing,
+            replan_every=opts.replan_every, init=opts.init, gamma=opts.gamma,
+            bootstrap=opts.bootstrap, device=device, seed=seed)

@@ -171,10 +171,17 @@ def _markdown(rows: list[dict], gain: dict, settings: dict, title: str) -> str:
     lo, hi = diff["ci95"]
     pct = gain["average_reward_gain_pct"]
     ci = f" (95% CI {lo:.3f} to {hi:.3f})" if lo is not None else ""
+    if settings["planner"] == "lookahead":
+        planner = (f"H={settings.get('horizon')}, N={settings.get('trajectories')}, "
+                   f"E={settings.get('elites')}")
+    else:  # another planner plugin: its name and options, as report.json has them
+        keys = ("planner", "episodes", "num_envs", "seed", "max_episode_steps",
+                "ppo_deterministic", "timing_steps", "gamma_used", "torch_threads")
+        planner = f"planner {settings['planner']} (" + ", ".join(
+            f"{k}={v}" for k, v in settings.items() if k not in keys) + ")"
     lines = [
         f"# plan-eval: {title}", "",
-        f"H={settings.get('horizon')}, N={settings.get('trajectories')}, "
-        f"E={settings.get('elites')}, {settings['episodes']} episodes per method on the "
+        f"{planner}, {settings['episodes']} episodes per method on the "
         f"same starts (seed {settings['seed']}), at most {settings['max_episode_steps']} "
         "steps.", "",
         rows_markdown(rows),

@@ -1,0 +1,142 @@
+"""The cross-entropy planner on the analytic point task: what it finds, how it holds and
+replans its plan, and its options."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from pydantic import ValidationError
+
+from lookahead_cli.errors import UserError
+from lookahead_cli.planning.cem import CEMPlanner
+from lookahead_cli.planning.plugin import CEMOptions, CEMPlannerPlugin
+from tests.fakes.point import STEP, GaussianPolicy, PointDynamics, PointTask
+
+
+def make(policy=None, **kw) -> CEMPlanner:
+    settings = dict(horizon=4, knots=2, population=256, elites=16, iterations=4,
+                    init_std=0.8, min_std=0.01, smoothing=0.2, replan_every=2, init="zero",
+                    gamma=1.0, bootstrap="none", device=torch.device("cpu"), seed=0)
+    settings.update(kw)
+    return CEMPlanner(PointTask(2), policy or GaussianPolicy(2), PointDynamics(2), **settings)
+
+
+def point_states(pos: torch.Tensor) -> torch.Tensor:
+    return torch.cat([pos, torch.zeros_like(pos)], dim=1)
+
+
+def test_search_finds_the_analytic_optimum_and_beats_its_start():
+    # Reward -|pos' - goal|^2 summed over 2 steps of one knot each: the best first knot
+    # moves the point to the goal at once, a = (goal - pos) / STEP, the second holds it (0).
+    pos = torch.tensor([[0.0, 0.0], [0.2, -0.1], [-0.3, 0.4]])
+    goal = torch.tensor([[0.2, -0.3], [-0.1, 0.2], [-0.6, 0.1]])
+    planner = make(horizon=2, knots=2, replan_every=1)
+    knots, returns = planner.search(point_states(pos), goal)
+    assert knots.shape == (3, 2, 2)
+    best = ((goal - pos) / STEP).clamp(-1, 1)
+    assert torch.allclose(knots[:, 0], best, atol=0.08), (knots[:, 0], best)
+    assert torch.allclose(knots[:, 1], torch.zeros(3, 2), atol=0.08)
+    # the search's return beats the zero plan it started from, which is a candidate
+    zero = torch.zeros(3, 1, 2, 2)
+    start = planner.rollout.evaluate_action_sequences(point_states(pos), goal, zero)[:, 0]
+    assert (returns > start).all()
+
+
+def test_actions_are_held_per_knot_and_replanned_every_few_steps():
+    planner = make(horizon=6, knots=3, replan_every=4)
+    calls = []
+    search = planner.search
+
+    def counting(state, goal):
+        calls.append(1)
+        return search(state, goal)
+
+    planner.search = counting
+    state, goal = point_states(torch.zeros(1, 2)), torch.tensor([[0.9, -0.9]])
+    actions = [planner.plan(state, goal) for _ in range(9)]
+    assert len(calls) == 3  # searches at steps 0, 4 and 8
+    # steps 0-1 take knot 0, steps 2-3 knot 1 (each knot held horizon / knots = 2 steps)
+    assert torch.equal(actions[0], actions[1]) and torch.equal(actions[2], actions[3])
+    planner.reset()
+    planner.plan(state, goal)
+    assert len(calls) == 4  # a reset forgets the plan: the next call searches
+
+
+def test_warm_start_shifts_the_plan_by_the_knots_executed():
+    planner = make(horizon=6, knots=3, replan_every=4)
+    plan = torch.arange(6, dtype=torch.float32).view(1, 3, 2) / 10
+    planner._plan, planner._step = plan.clone(), 4  # two knots of two steps executed
+    centre = planner._centre(point_states(torch.zeros(1, 2)), torch.zeros(1, 2))
+    assert torch.equal(centre, torch.stack([plan[0, 2], plan[0, 2], plan[0, 2]])[None])
+    planner._step = 2
+    centre = planner._centre(point_states(torch.zeros(1, 2)), torch.zeros(1, 2))
+    assert torch.equal(centre, torch.stack([plan[0, 1], plan[0, 2], plan[0, 2]])[None])
+
+
+def test_policy_init_starts_from_the_policy_mean_action():
+    # GaussianPolicy's mean is gain * (goal - pos) / STEP, clipped
+    policy = GaussianPolicy(2, gain=0.5, std=0.1)
+    planner = make(policy, init="policy")
+    pos, goal = torch.tensor([[0.1, 0.0]]), torch.tensor([[0.3, -0.2]])
+    centre = planner._centre(point_states(pos), goal)
+    mean = (0.5 * (goal - pos) / STEP).clamp(-1, 1)
+    assert torch.allclose(centre, mean[:, None].expand(1, 2, 2))
+
+
+def test_deterministic_for_a_seed():
+    state, goal = point_states(torch.tensor([[0.1, 0.2]])), torch.tensor([[-0.4, 0.3]])
+    a = make(seed=3).plan(state, goal)
+    b = make(seed=3).plan(state, goal)
+    c = make(seed=4).plan(state, goal)
+    assert torch.equal(a, b) and not torch.equal(a, c)
+
+
+def test_options_validate_in_one_line_and_the_plugin_builds():
+    with pytest.raises(ValidationError, match=r"knots \(4\) must divide horizon \(30\)"):
+        CEMOptions(knots=4)
+    with pytest.raises(ValidationError, match=r"elites \(9\) must be at most population \(8\)"):
+        CEMOptions(population=8, elites=9)
+    with pytest.raises(ValidationError, match=r"replan_every \(31\) must be at most horizon"):
+        CEMOptions(replan_every=31)
+    plugin = CEMPlannerPlugin()
+    task = PointTask(2)
+    planner = plugin.create(CEMOptions(horizon=4, knots=2, population=8, elites=2,
+                                       replan_every=2), task, GaussianPolicy(2),
+                            PointDynamics(2), torch.device("cpu"), seed=0)
+    assert planner.plan(point_states(torch.zeros(2, 2)), torch.zeros(2, 2)).shape == (2, 2)
+    with pytest.raises(UserError, match="planner.options"):
+        plugin.create({"knots": 7}, task, GaussianPolicy(2), PointDynamics(2),
+                      torch.device("cpu"), seed=0)
+    with pytest.raises(UserError, match="dynamics model predicts states of 6"):
+        plugin.create(CEMOptions(), task, GaussianPolicy(2), PointDynamics(3),
+                      torch.device("cpu"), seed=0)
+
+
+def test_plan_eval_runs_the_cem_planner_end_to_end(tmp_path, fake_plugins):
+    import json
+
+    from typer.testing import CliRunner
+
+    from lookahead_cli.cli import app
+    from tests.fakes.point import write_dynamics_run, write_policy_run
+
+    prun = write_policy_run(tmp_path / "policy", gain=0.0, std=0.6,
+                            sim_options={"object": "cube", "max_episode_steps": 12})
+    drun = write_dynamics_run(tmp_path / "dyn")
+    out = tmp_path / "eval"
+    result = CliRunner().invoke(app, [
+        "plan-eval", "--policy-run", str(prun), "--dynamics-run", str(drun),
+        "--episodes", "3", "--num-envs", "3", "--set", "planner.name=cem",
+        "--set", "planner.options.horizon=4", "--set", "planner.options.knots=2",
+        "--set", "planner.options.population=64", "--set", "planner.options.replan_every=2",
+        "--set", "planner.options.init=zero", "--set", "timing_steps=2",
+        "--run-dir", str(out), "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    rows = {r["method"]: r for r in report["rows"]}
+    # a policy that does not move (gain 0) against a search in the exact model
+    assert rows["ppo-mpc"]["average_reward"]["mean"] > rows["ppo"]["average_reward"]["mean"]
+    assert rows["ppo-mpc"]["consecutive_successes"] > rows["ppo"]["consecutive_successes"]
+    assert "name: cem" in (out / "config.yaml").read_text()
+    markdown = (out / "report.md").read_text()
+    assert "planner cem (horizon=4, knots=2, population=64" in markdown
