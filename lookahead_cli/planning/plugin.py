@@ -3,7 +3,7 @@ PPO-MPC) and ``cem`` (:class:`~.cem.CEMPlanner`), their options and factories.""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, TypeVar
 
 import torch
 from pydantic import BaseModel, Field, ValidationError, ValidationInfo, field_validator
@@ -13,6 +13,9 @@ from ..contracts import Discounted, DynamicsModel, PlannerPlugin, Policy, Task
 from ..errors import UserError
 from .cem import CEMPlanner
 from .lookahead import LookaheadPlanner, SelectionRule
+
+#: A planner's options class.
+OptionsT = TypeVar("OptionsT", bound=Options)
 
 #: PPO's discount in IsaacGymEnvs' ShadowHand PPO config (``gamma: 0.99``).
 PPO_GAMMA = 0.99
@@ -126,6 +129,22 @@ def resolve_gamma(options: LookaheadOptions, policy: Policy) -> float:
     return PPO_GAMMA
 
 
+def validated_options(options: BaseModel | dict, cls: type[OptionsT]) -> OptionsT:
+    """``options`` as a planner's own options class (validated when given as a dict or
+    another model).
+
+    Raises:
+        UserError: options that fail validation (one line, under ``planner.options``).
+    """
+    if isinstance(options, cls):
+        return options
+    raw = options.model_dump() if isinstance(options, BaseModel) else options
+    try:
+        return cls.model_validate(raw)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, "planner.options")) from exc
+
+
 class LookaheadPlannerPlugin(PlannerPlugin):
     """Model-Based Lookahead: policy rollouts in the learned model, E-best averaging."""
 
@@ -147,13 +166,7 @@ class LookaheadPlannerPlugin(PlannerPlugin):
         Raises:
             UserError: options that fail validation, or incompatible networks.
         """
-        opts = options
-        if not isinstance(opts, LookaheadOptions):
-            raw = opts.model_dump() if isinstance(opts, BaseModel) else opts
-            try:
-                opts = LookaheadOptions.model_validate(raw)
-            except ValidationError as exc:
-                raise UserError(format_validation_error(exc, "planner.options")) from exc
+        opts = validated_options(options, LookaheadOptions)
         check_compatible(task, policy, dynamics)
         return LookaheadPlanner(
             task, policy, dynamics,
@@ -246,13 +259,7 @@ class CEMPlannerPlugin(PlannerPlugin):
         Raises:
             UserError: options that fail validation, or incompatible networks.
         """
-        opts = options
-        if not isinstance(opts, CEMOptions):
-            raw = opts.model_dump() if isinstance(opts, BaseModel) else opts
-            try:
-                opts = CEMOptions.model_validate(raw)
-            except ValidationError as exc:
-                raise UserError(format_validation_error(exc, "planner.options")) from exc
+        opts = validated_options(options, CEMOptions)
         check_compatible(task, policy, dynamics)
         return CEMPlanner(
             task, policy, dynamics, horizon=opts.horizon, knots=opts.knots,
