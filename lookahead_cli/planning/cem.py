@@ -7,7 +7,9 @@ steps, for each real state, ``population`` sequences of ``knots`` actions, each 
 ``horizon / knots`` steps, are drawn from a Gaussian about the current plan, scored by
 :meth:`~.rollout.ImaginedRollout.evaluate_action_sequences` in the dynamics model (the
 task's discounted reward, optionally bootstrapped on the policy's value), and the
-Gaussian is refitted to the ``elites`` best, ``iterations`` times. The best sequence
+Gaussian is refitted to the ``elites`` best, ``iterations`` times (ranked by return, or
+by their best single step, ``score="best_step"``: the closest approach to the goal, which
+finds goals a summed reward's average trades away). The best sequence
 found is the plan; the planner returns its actions one control step at a time until the
 next replan, and the next search starts from the plan's remainder (warm start).
 
@@ -28,7 +30,7 @@ from __future__ import annotations
 import torch
 
 from ..contracts import DynamicsModel, Planner, Policy, Task
-from .rollout import Bootstrap, ImaginedRollout
+from .rollout import Bootstrap, ImaginedRollout, RolloutResult
 
 
 class CEMPlanner(Planner):
@@ -56,6 +58,10 @@ class CEMPlanner(Planner):
         bootstrap: as :class:`~.rollout.ImaginedRollout` (``"none"``: rewards alone).
         device: where the planner computes.
         seed: seed of the planner's own random generator.
+        score: how a sequence is ranked: ``"return"`` (its discounted return) or
+            ``"best_step"`` (its largest single-step reward: for a reward that peaks at
+            the goal, its closest approach; sequences whose final state has fallen rank
+            below all others).
 
     Raises:
         ValueError: sizes out of range (the plugin validates user options first).
@@ -65,7 +71,7 @@ class CEMPlanner(Planner):
                  horizon: int, knots: int, population: int, elites: int, iterations: int,
                  init_std: float, min_std: float, smoothing: float, replan_every: int,
                  init: str, gamma: float, bootstrap: Bootstrap, device: torch.device,
-                 seed: int) -> None:
+                 seed: int, score: str = "return") -> None:
         if knots < 1 or horizon < knots or horizon % knots:
             raise ValueError(f"need horizon a multiple of knots >= 1; got horizon={horizon} "
                              f"knots={knots}")
@@ -76,6 +82,8 @@ class CEMPlanner(Planner):
             raise ValueError(f"need 1 <= replan_every <= horizon; got {replan_every}")
         if init not in ("policy", "zero"):
             raise ValueError(f"unknown init {init!r}")
+        if score not in ("return", "best_step"):
+            raise ValueError(f"unknown score {score!r}")
         self.task = task
         self.policy = policy
         self.action_size = int(dynamics.action_size)
@@ -87,6 +95,7 @@ class CEMPlanner(Planner):
         self.smoothing = float(smoothing)
         self.replan_every = int(replan_every)
         self.init = init
+        self.scoring = score
         self.device = torch.device(device)
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(int(seed))
@@ -131,7 +140,7 @@ class CEMPlanner(Planner):
             knots = (mean[:, None] + std[:, None] * noise).clamp(-1.0, 1.0)
             knots[:, 0] = mean.clamp(-1.0, 1.0)  # the current mean is always a candidate
             sequences = knots.repeat_interleave(self.hold, dim=2)  # [B, P, H, A]
-            returns = self.rollout.evaluate_action_sequences(state, goal, sequences)
+            returns = self.score(self.rollout.roll_action_sequences(state, goal, sequences))
             top = torch.topk(returns, self.elites, dim=1, sorted=True)
             better = top.values[:, 0] > best_return
             best = torch.where(better[:, None, None], knots[rows, top.indices[:, 0]], best)
@@ -141,6 +150,18 @@ class CEMPlanner(Planner):
             mean = w * mean + (1.0 - w) * elite.mean(dim=1)
             std = (w * std + (1.0 - w) * elite.std(dim=1, unbiased=False)).clamp_min(self.min_std)
         return best, best_return
+
+    def score(self, result: RolloutResult) -> torch.Tensor:
+        """Each sequence's score ``[B, P]`` (higher is better): its return, or with
+        ``score="best_step"`` its largest single-step reward, every sequence whose final
+        imagined state has fallen ranked below every one that has not."""
+        if self.scoring == "return":
+            return result.returns
+        best = result.rewards.max(dim=2).values
+        fallen = self.task.fallen(result.final_state).view(best.shape)
+        finite = torch.where(torch.isfinite(best), best, torch.zeros_like(best))
+        spread = finite.amax(dim=1, keepdim=True) - finite.amin(dim=1, keepdim=True) + 1.0
+        return torch.nan_to_num(best, nan=-torch.inf) - fallen.float() * spread
 
     def plan(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         """Actions ``[B, A]`` in ``[-1, 1]``: the current plan's action for this step,

@@ -212,6 +212,11 @@ class CEMOptions(Options):
         "none", description="As the lookahead planner's: none = the imagined rewards "
         "alone (a teacher whose policy has no trained value); after_horizon adds "
         "gamma^H V(s_{H+1}).")
+    score: Literal["return", "best_step"] = Field(
+        "return", description="How sequences are ranked: return = the discounted sum "
+        "of imagined rewards (plus the bootstrap), the usual MPC objective; best_step = the largest single-step "
+        "reward (for this task's reward, which peaks at the goal: the closest approach), "
+        "every sequence whose last imagined state has fallen ranked below the others.")
 
     @field_validator("knots")
     @classmethod
@@ -266,4 +271,4 @@ class CEMPlannerPlugin(PlannerPlugin):
             population=opts.population, elites=opts.elites, iterations=opts.iterations,
             init_std=opts.init_std, min_std=opts.min_std, smoothing=opts.smoothing,
             replan_every=opts.replan_every, init=opts.init, gamma=opts.gamma,
-            bootstrap=opts.bootstrap, device=device, seed=seed)
+            bootstrap=opts.bootstrap, device=device, seed=seed, score=opts.score)

@@ -182,10 +182,14 @@ class RolloutResult:
     Attributes:
         returns: ``[B, N]`` discounted returns ``G`` (float32; NaN made ``-inf``).
         steps: the actions of each imagined step, ``H`` tensors of ``[B * N, A]``.
+        rewards: ``[B, N, H]`` each imagined step's reward, undiscounted (float32).
+        final_state: ``[B * N, S]`` the imagined state after the last step.
     """
 
     returns: torch.Tensor
     steps: tuple[torch.Tensor, ...]
+    rewards: torch.Tensor
+    final_state: torch.Tensor
 
     @property
     def first_actions(self) -> torch.Tensor:
@@ -287,11 +291,21 @@ class ImaginedRollout:
         Raises:
             ValueError: sequences of another batch or horizon.
         """
+        return self.roll_action_sequences(state, goal, sequences).returns
+
+    def roll_action_sequences(self, state: torch.Tensor, goal: torch.Tensor,
+                              sequences: torch.Tensor) -> RolloutResult:
+        """:meth:`evaluate_action_sequences` with everything the rollout computed (the
+        per-step rewards and final states too).
+
+        Raises:
+            ValueError: sequences of another batch or horizon.
+        """
         if sequences.ndim != 4 or sequences.shape[0] != state.shape[0] \
                 or sequences.shape[2] != self.horizon:
             raise ValueError(f"action sequences must be [{state.shape[0]}, N, "
                              f"{self.horizon}, A], got {list(sequences.shape)}")
-        return self.evaluate(state, goal, sequences.shape[1], FixedSequences(sequences)).returns
+        return self.evaluate(state, goal, sequences.shape[1], FixedSequences(sequences))
 
     def _evaluate(self, state: torch.Tensor, goal: torch.Tensor, n: int,
                   source: ActionSource) -> RolloutResult:
@@ -313,6 +327,7 @@ class ImaginedRollout:
         discount = 1.0
         steps: list[torch.Tensor] = []
         boot_value: torch.Tensor | None = None
+        rewards: list[torch.Tensor] = []
         for h in range(horizon):
             boot_here = last_step and h == horizon - 1
             if h > 0 and (source.uses_policy or boot_here):
@@ -327,7 +342,9 @@ class ImaginedRollout:
                 action = source.actions(h, dist, batch, n if h == 0 else 1)
             s_next = self.dynamics.predict(s, action).float()
             with self._fp32():
-                returns += discount * task.reward(s, action, s_next, g).float().reshape(-1)
+                reward = task.reward(s, action, s_next, g).float().reshape(-1)
+            returns += discount * reward
+            rewards.append(reward)
             discount *= self.gamma
             steps.append(action)
             s = s_next
@@ -339,4 +356,5 @@ class ImaginedRollout:
         if boot_value is not None:
             returns += discount * boot_value  # discount == gamma ** H here
         returns = torch.nan_to_num(returns, nan=-torch.inf).view(batch, n)
-        return RolloutResult(returns, tuple(steps))
+        per_step = torch.stack(rewards, dim=1).view(batch, n, horizon)
+        return RolloutResult(returns, tuple(steps), per_step, s)

@@ -83,6 +83,28 @@ def test_policy_init_starts_from_the_policy_mean_action():
     assert torch.allclose(centre, mean[:, None].expand(1, 2, 2))
 
 
+def test_best_step_scores_the_closest_approach_and_ranks_falls_last():
+    # Two one-knot sequences from pos 0 toward a goal at 1.0 (STEP 0.5 a step, 4 steps):
+    # a=0.5 reaches the goal at step 4 and stays; a=1.0 passes through it at step 2 and
+    # overshoots to 2.0. Their returns favour the first; their best steps tie at 0.
+    planner = make(horizon=4, knots=1, replan_every=1, score="best_step")
+    state, goal = point_states(torch.zeros(1, 2)), torch.tensor([[1.0, 0.0]])
+    seqs = torch.tensor([[[[0.5, 0.0]], [[1.0, 0.0]]]]).repeat_interleave(4, dim=2)
+    result = planner.rollout.roll_action_sequences(state, goal, seqs)
+    assert result.rewards.shape == (1, 2, 4) and result.final_state.shape == (2, 4)
+    assert result.returns[0, 0] > result.returns[0, 1]
+    assert torch.allclose(planner.score(result), torch.zeros(1, 2), atol=1e-6)
+    # over 6 steps a=0.5 and a=0.4 pass through the goal (steps 4 and 5) and stay in
+    # reach; a=(1, 1) ends at (3, 3), beyond FALL (3.0): it ranks below both
+    seqs = torch.tensor([[[[0.5, 0.0]], [[0.4, 0.0]], [[1.0, 1.0]]]]).repeat_interleave(6, 2)
+    far = make(horizon=6, knots=1, replan_every=1, score="best_step")
+    scores = far.score(far.rollout.roll_action_sequences(state, goal, seqs))
+    assert torch.allclose(scores[0, :2], torch.zeros(2), atol=1e-6)
+    assert scores[0, 2] < -1.0
+    with pytest.raises(ValueError, match="unknown score"):
+        make(score="median")
+
+
 def test_deterministic_for_a_seed():
     state, goal = point_states(torch.tensor([[0.1, 0.2]])), torch.tensor([[-0.4, 0.3]])
     a = make(seed=3).plan(state, goal)
@@ -129,7 +151,8 @@ def test_plan_eval_runs_the_cem_planner_end_to_end(tmp_path, fake_plugins):
         "--episodes", "3", "--num-envs", "3", "--set", "planner.name=cem",
         "--set", "planner.options.horizon=4", "--set", "planner.options.knots=2",
         "--set", "planner.options.population=64", "--set", "planner.options.replan_every=2",
-        "--set", "planner.options.init=zero", "--set", "timing_steps=2",
+        "--set", "planner.options.init=zero", "--set", "planner.options.score=return",
+        "--set", "timing_steps=2",
         "--run-dir", str(out), "--json"])
     assert result.exit_code == 0, result.output
     report = json.loads(result.stdout.strip().splitlines()[-1])
