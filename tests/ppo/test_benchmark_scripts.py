@@ -386,3 +386,20 @@ def test_tilt_reach_refuses_bad_input_in_one_line():
     assert "no oracle" in _refusal("tilt_reach.py", "--sim", "gym")
     assert "unknown simulator plugin" in _refusal("tilt_reach.py", "--sim", "nope")
     assert "--knots" in _refusal("tilt_reach.py", "--knots", "0")
+
+
+def test_oracle_reach_runs_the_papers_episodes_by_search():
+    *_, report = _run("oracle_reach.py", "--hands", "17", "--episodes", "2", "--steps", "20",
+                      "--population", "8", "--elites", "2", "--iterations", "1",
+                      "--horizon", "10", "--knots", "2", "--replan", "5")
+    (row,) = report["results"]
+    assert (row["hand"], row["episodes"], row["tolerance"]) == (17, 2, 0.1)
+    assert len(row["per_episode"]) == 2 and row["goals"] == sum(row["per_episode"])
+    assert row["goals_per_episode"] == row["goals"] / 2 and 0 <= row["falls"] <= 2
+    assert report["args"]["goal_mode"] == "any"  # the paper's uniform goals by default
+
+
+def test_oracle_reach_refuses_bad_input_in_one_line():
+    assert "no oracle" in _refusal("oracle_reach.py", "--sim", "gym")
+    assert "--replan" in _refusal("oracle_reach.py", "--replan", "0")
+    assert "--hands" in _refusal("oracle_reach.py", "--hands", "16")
