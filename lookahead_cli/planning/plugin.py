@@ -181,9 +181,10 @@ class LookaheadPlannerPlugin(PlannerPlugin):
 
 class CEMOptions(Options):
     """Options of the cross-entropy planner (:class:`~.cem.CEMPlanner`). Defaults: a
-    half-second plan of three knots, searched again every ten control steps, the size
-    at which the simulator-backed search reaches the paper's goals on the paper's hand
-    (docs/training.md, *A search with no policy*)."""
+    half-second plan of three knots, searched again every ten control steps, the smaller
+    of the two searches measured in docs/training.md, *A search with no policy* (the
+    larger, which reached the paper's goals through the simulator: horizon 60, knots 6,
+    population 128, elites 12, iterations 4, replan_every 15)."""
 
     horizon: int = Field(30, ge=1, description="Imagined control steps per sequence (a "
                          "multiple of knots).")
@@ -214,8 +215,9 @@ class CEMOptions(Options):
         "gamma^H V(s_{H+1}).")
     score: Literal["return", "best_step"] = Field(
         "return", description="How sequences are ranked: return = the discounted sum "
-        "of imagined rewards (plus the bootstrap), the usual MPC objective; best_step = the largest single-step "
-        "reward (for this task's reward, which peaks at the goal: the closest approach), "
+        "of imagined rewards (plus the bootstrap), the usual MPC objective; best_step = "
+        "the largest single-step reward (for this task's reward, which peaks at the goal: "
+        "the closest approach), "
         "every sequence whose last imagined state has fallen ranked below the others.")
 
     @field_validator("knots")
