@@ -1,6 +1,6 @@
 seed: 0
 device: auto
-dataset: /work/runs/s22/EU3-col/transitions.h5
+dataset: EU4-col/transitions.h5
 dynamics:
   name: modular
   options:

@@ -1,4 +1,4 @@
-seed: 2
+seed: 3
 device: auto
 sim:
   name: pybullet
@@ -100,19 +100,19 @@ policy:
     bc_batch_size: 512
     bc_pretrain_std: null
     games_to_track: 100
-    save_every: 25
+    save_every: 10
     save_last_every: 20
     save_best_after: 20
     keep_checkpoints: 1000
 num_envs: 256
-steps: 1638400
+steps: 3276800
 keep_transitions: false
 max_transitions: null
 torch_threads: 1
 print_every_s: 30.0
 demos: null
 max_demos: 200000
-init_from: examples/training/egg-under-uniform-mujoco/checkpoints/step_000039321600
+init_from: examples/lineage/egg-under-pybullet/policy
 curriculum:
   enabled: false
   stages:
