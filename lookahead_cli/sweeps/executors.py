@@ -182,7 +182,7 @@ class LocalExecutor(Executor):
         for proc in workers:  # one that outlived SIGTERM (CI saw it once): SIGKILL
             if proc.is_alive():
                 proc.kill()
-                proc.join(timeout=2)
+                proc.join(timeout=10)  # reaping a killed process can lag on a loaded machine
 
     def describe(self) -> dict[str, Any]:
         return {"executor": self.name, "workers": self.slots, "threads_per_worker": self.threads}

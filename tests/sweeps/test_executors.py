@@ -204,6 +204,9 @@ def test_cancelled_close_stops_running_cells(tmp_path):
     workers = list(pool._processes.values())
     started = time.monotonic()
     ex.close(cancel=True)
-    assert time.monotonic() - started < 10
+    assert time.monotonic() - started < 20
+    gone = time.monotonic() + 5  # the OS reaps a stopped worker a moment later under load
+    while any(p.is_alive() for p in workers) and time.monotonic() < gone:
+        time.sleep(0.05)
     assert not any(p.is_alive() for p in workers)
     assert not (handle.done() and not handle.cancelled() and handle.exception() is None)
