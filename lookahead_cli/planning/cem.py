@@ -14,8 +14,10 @@ found is the plan; the planner returns its actions one control step at a time un
 next replan, and the next search starts from the plan's remainder (warm start).
 
 The first search of an episode starts from the policy's mean action (``init="policy"``:
-the policy proposes, the search improves) or from zero (``init="zero"``: the policy is
-not consulted, a search with no prior). Through the ``oracle`` dynamics plugin (the
+the policy proposes, the search improves), from the state's ``prev_action`` held over
+the horizon (``init="last_action"``: at an episode's start the simulator puts there the
+action that holds the reset pose, so the search starts from keeping still) or from zero
+(``init="zero"``: the middle of every action's range). Through the ``oracle`` dynamics plugin (the
 simulator itself) this is a teacher that needs no trained policy (docs/training.md,
 *Learning from a teacher*).
 
@@ -52,8 +54,8 @@ class CEMPlanner(Planner):
         smoothing: weight of the previous mean and std in each refit (0: the elites'
             alone).
         replan_every: control steps between searches (1 <= replan_every <= horizon).
-        init: the first search's centre: ``"policy"`` (the policy's mean action) or
-            ``"zero"``.
+        init: the first search's centre: ``"policy"`` (the policy's mean action),
+            ``"last_action"`` (the state's ``prev_action``) or ``"zero"``.
         gamma: discount of the imagined rewards (and of the bootstrap value).
         bootstrap: as :class:`~.rollout.ImaginedRollout` (``"none"``: rewards alone).
         device: where the planner computes.
@@ -80,8 +82,10 @@ class CEMPlanner(Planner):
                              f"elites={elites} population={population} iterations={iterations}")
         if not 1 <= replan_every <= horizon:
             raise ValueError(f"need 1 <= replan_every <= horizon; got {replan_every}")
-        if init not in ("policy", "zero"):
+        if init not in ("policy", "zero", "last_action"):
             raise ValueError(f"unknown init {init!r}")
+        if init == "last_action" and not task.layout.has("prev_action"):
+            raise ValueError("init 'last_action' needs a prev_action component in the state")
         if score not in ("return", "best_step"):
             raise ValueError(f"unknown score {score!r}")
         self.task = task
@@ -122,6 +126,9 @@ class CEMPlanner(Planner):
             return torch.cat([self._plan[:, shift:], tail], dim=1)
         if self.init == "zero":
             return torch.zeros(batch, self.knots, size, device=self.device)
+        if self.init == "last_action":  # hold the command that led here
+            last = state[:, self.task.layout.slice("prev_action")].float().clamp(-1.0, 1.0)
+            return last[:, None].expand(batch, self.knots, size).clone()
         dist, _ = self.policy.distribution_and_value(self.task.observe(state, goal))
         return dist.mean.float().clamp(-1.0, 1.0)[:, None].expand(batch, self.knots, size).clone()
 

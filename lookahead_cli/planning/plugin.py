@@ -203,10 +203,12 @@ class CEMOptions(Options):
                              "mean and std in each refit (0: the elites' alone).")
     replan_every: int = Field(10, ge=1, description="Control steps between searches; the "
                               "plan's actions are executed in between (at most horizon).")
-    init: Literal["policy", "zero"] = Field(
+    init: Literal["policy", "zero", "last_action"] = Field(
         "policy", description="Centre of an episode's first search: policy = the policy's "
         "mean action held over the horizon (the policy proposes, the search improves); "
-        "zero = the middle of every joint's range (no policy consulted).")
+        "last_action = the state's prev_action held (for the hand: at an episode's start, "
+        "the action that holds the reset pose); zero = the middle of every joint's range "
+        "(no policy consulted).")
     gamma: float = Field(1.0, ge=0.0, le=1.0, description="Discount of the imagined "
                          "rewards over the horizon.")
     bootstrap: Literal["after_horizon", "last_step", "none"] = Field(
@@ -268,6 +270,9 @@ class CEMPlannerPlugin(PlannerPlugin):
         """
         opts = validated_options(options, CEMOptions)
         check_compatible(task, policy, dynamics)
+        if opts.init == "last_action" and not task.layout.has("prev_action"):
+            raise UserError("planner.options.init 'last_action' needs a prev_action "
+                            f"component in the state; this task's is {task.layout.describe()}")
         return CEMPlanner(
             task, policy, dynamics, horizon=opts.horizon, knots=opts.knots,
             population=opts.population, elites=opts.elites, iterations=opts.iterations,

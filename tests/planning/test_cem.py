@@ -105,6 +105,13 @@ def test_best_step_scores_the_closest_approach_and_ranks_falls_last():
         make(score="median")
 
 
+def test_last_action_init_holds_the_states_previous_action():
+    planner = make(init="last_action")
+    state = torch.tensor([[0.1, 0.0, 0.4, -0.7]])  # pos (2), prev_action (2)
+    centre = planner._centre(state, torch.zeros(1, 2))
+    assert torch.equal(centre, torch.tensor([[[0.4, -0.7], [0.4, -0.7]]]))
+
+
 def test_deterministic_for_a_seed():
     state, goal = point_states(torch.tensor([[0.1, 0.2]])), torch.tensor([[-0.4, 0.3]])
     a = make(seed=3).plan(state, goal)
