@@ -549,6 +549,23 @@ class PlannerPlugin(PluginFactory):
 
 
 @runtime_checkable
+class GoalGeometry(Protocol):
+    """A task that can say, for any state (real or imagined), how far the object is from
+    its goal orientation and how far it has strayed from where it should be held: what a
+    search that ranks plans by their closest approach needs (the ``cem`` planner's
+    ``score: reach``). The built-in in-hand task has both."""
+
+    def rotation_distance(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """Angle (rad) between the object's orientation in ``state`` ``[B, S]`` and
+        ``goal`` ``[B, G]``: ``[B]``, 0 at the goal."""
+        ...
+
+    def goal_distance(self, state: torch.Tensor) -> torch.Tensor:
+        """Distance (m) of the object from the point it should be held at: ``[B]``."""
+        ...
+
+
+@runtime_checkable
 class TrainingOutcome(Protocol):
     """A policy :meth:`PolicyPlugin.train` returned that says how training ended.
 

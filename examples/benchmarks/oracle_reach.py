@@ -4,22 +4,25 @@ a ceiling, found by search, on what a hand can do on the task in this simulator.
 Each of ``--episodes`` episodes starts from the simulator's own resting spawn with the
 task's goals (uniform on SO(3) by default, the paper's), and runs the task's episode
 (``max_episode_steps`` control steps, a new goal after each success, ended by a fall)
-with a receding-horizon cross-entropy search in place of a policy: every ``--replan``
-control steps, ``--population`` open-loop plans of ``--knots`` actions over ``--horizon``
-steps (each knot held ``horizon / knots`` steps; the first round centred on the last
-plan's remainder, or on holding the joints where they are) are rolled out through the
-simulator's ``oracle`` from the true state, ``--iterations`` rounds keeping the
-``--elites`` of lowest cost, and the best plan's first ``--replan`` steps are executed
-through the same oracle. A plan's cost is its closest approach to the goal (rad) before
-any fall, plus ``--position-weight`` times the farthest (m) the object strays from its
-spawn point, plus one if it falls. The episodes run side by side (their candidates in
-one oracle batch). Prints goals per episode with a 95% interval, falls, and one JSON
-object.
+with the ``cem`` planner (``lookahead_cli/planning/cem.py``) in place of a policy,
+planning through the ``oracle`` dynamics plugin (the simulator itself, from the true
+state): every ``--replan`` control steps, ``--population`` open-loop plans of
+``--knots`` actions over ``--horizon`` steps (each knot held ``horizon / knots`` steps;
+the first round centred on the last plan's remainder, or at an episode's start on the
+state's ``prev_action``, the action holding the reset pose), ``--iterations`` rounds
+keeping the ``--elites`` of lowest cost, the planner's ``score: reach``: a plan's
+closest approach to the goal (rad) before any fall, plus ``--position-weight`` times
+the farthest (m) the object strays from its spawn point, plus one if it falls. The best
+plan's actions are executed through the same oracle. The episodes run side by side
+(their candidates in one oracle batch). Prints goals per episode with a 95% interval,
+falls, and one JSON object.
 
 The point is the comparison between hands, objects and goal families on the same search:
 one the search reaches often is a learning problem for PPO; one it rarely reaches is
 hard for this hand in this simulator, whatever the policy. A search is a lower bound on
 what the hand can do (a better search may find more), not a proof of what it cannot.
+The same search as a teacher is ``lookahead collect --dynamics-run ORACLE --set
+planner.name=cem --set planner.options.score=reach`` (docs/training.md).
 
     python examples/benchmarks/oracle_reach.py [--hands 17,18] [--object cube] \\
         [--episodes 8] [--steps 600] [--population 64] [--horizon 30] [--knots 3]
@@ -30,9 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -40,33 +41,7 @@ import torch
 from lookahead_cli import registry
 from lookahead_cli.contracts import TransitionOracle
 from lookahead_cli.errors import UserError
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tilt_reach import hold_action  # noqa: E402  (the sibling benchmark's holding action)
-
-
-def plan_costs(task, oracle, starts: np.ndarray, goals: np.ndarray, plans: np.ndarray,
-               repeat: int, position_weight: float) -> np.ndarray:
-    """Cost of each plan ``[E, P, K, A]`` from its episode's state ``starts[e]``: the
-    closest approach to ``goals[e]`` before a fall, plus ``position_weight`` times the
-    farthest the object strays from its spawn point (m), plus one where it falls."""
-    e, p, k, a = plans.shape
-    state = np.repeat(starts, p, axis=0)
-    goal = torch.from_numpy(np.repeat(goals, p, axis=0))
-    best = np.full(e * p, math.inf)
-    stray = np.zeros(e * p)
-    alive = np.ones(e * p, dtype=bool)
-    flat = plans.reshape(e * p, k, a)
-    for j in range(k):
-        for _ in range(repeat):
-            state = oracle.next_states(state, flat[:, j])
-            s = torch.from_numpy(state)
-            dist = task.rotation_distance(s, goal).numpy()
-            alive &= ~task.fallen(s).numpy()
-            best = np.where(alive, np.minimum(best, dist), best)
-            stray = np.maximum(stray, task.goal_distance(s).numpy())
-    cost = np.where(np.isfinite(best), best, math.pi) + (~alive) + position_weight * stray
-    return cost.reshape(e, p)
+from lookahead_cli.planning.cem import CEMPlanner
 
 
 def run_hand(sim, hand: int, args) -> dict:
@@ -79,54 +54,42 @@ def run_hand(sim, hand: int, args) -> dict:
     env = sim.make_env(options, args.episodes, args.seed)
     state, goal = env.reset(args.seed)
     env.close()
-    oracle = sim.make_oracle(options)
-    rng = np.random.default_rng(args.seed)
+    oracle_plugin = registry.load("dynamics", "oracle")
+    cpu = torch.device("cpu")
+    model = oracle_plugin.create(task.layout, task.action_size, oracle_plugin.Options(
+        simulator=args.sim, sim_options=options.model_dump()), cpu)
+    planner = CEMPlanner(
+        task, None, model, horizon=args.horizon, knots=args.knots,
+        population=args.population, elites=args.elites, iterations=args.iterations,
+        init_std=args.std, min_std=args.min_std, smoothing=0.2, replan_every=args.replan,
+        init="last_action", gamma=1.0, bootstrap="none", device=cpu, seed=args.seed,
+        score="reach", position_weight=args.position_weight)
     gen = torch.Generator().manual_seed(args.seed)
-    n, size = args.episodes, task.action_size
-    repeat = max(1, args.horizon // args.knots)
+    n = args.episodes
     tol = task.options.success_tolerance
     qs = task.layout.slice("object_quat")
-    mean = np.repeat(hold_action(task, state)[:, None], args.knots, axis=1)  # [E, K, A]
+    s, g = torch.from_numpy(state), torch.from_numpy(goal)
     goals = np.zeros(n, dtype=np.int64)
-    alive = np.ones(n, dtype=bool)
+    alive = torch.ones(n, dtype=torch.bool)
     t0 = time.perf_counter()
-    step = 0
-    while step < args.steps and alive.any():
-        live = np.flatnonzero(alive)  # fallen episodes are over: plan for the rest
-        m = mean[live]
-        std = np.full_like(m, args.std)
-        for _ in range(args.iterations):
-            plans = np.clip(m[:, None] + std[:, None] * rng.standard_normal(
-                (len(live), args.population, args.knots, size)), -1.0, 1.0).astype(np.float32)
-            plans[:, 0] = np.clip(m, -1.0, 1.0)
-            cost = plan_costs(task, oracle, state[live], goal[live], plans, repeat,
-                              args.position_weight)
-            order = np.argsort(cost, axis=1)[:, : args.elites]
-            elite = np.take_along_axis(plans, order[:, :, None, None], axis=1)
-            m = 0.2 * m + 0.8 * elite.mean(axis=1)
-            std = np.maximum(0.2 * std + 0.8 * elite.std(axis=1), args.min_std)
-        best = np.take_along_axis(plans, order[:, :1, None, None], axis=1)[:, 0]  # [L, K, A]
-        over = np.zeros(len(live), dtype=bool)  # fell during this plan's steps
-        for t in range(args.replan):
-            if step >= args.steps:
-                break
-            state[live] = oracle.next_states(state[live], best[:, min(t // repeat, args.knots - 1)])
-            s = torch.from_numpy(state[live])
-            hit = task.success(s, torch.from_numpy(goal[live])).numpy() & ~over
-            fell = task.fallen(s).numpy() & ~hit & ~over
-            over |= fell
-            goals[live] += hit
-            for k in np.flatnonzero(hit):
-                goal[live[k]] = task.sample_goal(s[k, qs], None, gen).numpy()
-            alive[live[fell]] = False
-            step += 1
-        shift = min(args.knots, max(1, args.replan // repeat))
-        mean[live] = np.concatenate([best[:, shift:], np.repeat(best[:, -1:], shift, axis=1)],
-                                    axis=1)
-        if args.verbose:
-            print(f"  hand {hand} step {step}: goals {goals.tolist()} alive "
+    for step in range(args.steps):
+        live = torch.nonzero(alive).flatten()  # fallen episodes are over
+        if len(live) == 0:
+            break
+        # a fall changes the batch: the planner then searches afresh for every row left
+        action = planner.plan(s[live], g[live])
+        s[live] = model.predict(s[live], action)
+        hit = task.success(s[live], g[live])
+        fell = task.fallen(s[live]) & ~hit
+        for k in torch.nonzero(hit).flatten().tolist():
+            row = int(live[k])
+            goals[row] += 1
+            g[row] = task.sample_goal(s[row, qs], None, gen)
+        alive[live[fell]] = False
+        if args.verbose and (step + 1) % args.replan == 0:
+            print(f"  hand {hand} step {step + 1}: goals {goals.tolist()} alive "
                   f"{int(alive.sum())}/{n} ({time.perf_counter() - t0:.0f} s)", flush=True)
-    oracle.close()
+    model.close()
     per = goals.astype(np.float64)
     half = 1.96 * per.std(ddof=1) / math.sqrt(n) if n > 1 else math.nan
     return {"hand": hand, "episodes": n, "goals": int(goals.sum()),
@@ -166,8 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     hands = [int(h) for h in args.hands.split(",")]
     if any(h not in (17, 18) for h in hands):
         parser.error("--hands from 17,18")
-    if not 1 <= args.knots <= args.horizon or not 1 <= args.replan <= args.horizon:
-        parser.error("need 1 <= --knots <= --horizon and 1 <= --replan <= --horizon")
+    if not 1 <= args.knots <= args.horizon or args.horizon % args.knots \
+            or not 1 <= args.replan <= args.horizon:
+        parser.error("need --knots dividing --horizon and 1 <= --replan <= --horizon")
     if min(args.episodes, args.iterations, args.elites, args.steps) < 1 \
             or args.population < args.elites:
         parser.error("need --episodes, --steps, --iterations, --elites >= 1 and "

@@ -8,8 +8,11 @@ steps, for each real state, ``population`` sequences of ``knots`` actions, each 
 :meth:`~.rollout.ImaginedRollout.evaluate_action_sequences` in the dynamics model (the
 task's discounted reward, optionally bootstrapped on the policy's value), and the
 Gaussian is refitted to the ``elites`` best, ``iterations`` times (ranked by return, or
-by their best single step, ``score="best_step"``: the closest approach to the goal, which
-finds goals a summed reward's average trades away). The best sequence
+by their best single step, ``score="best_step"``, or by the geometry of the whole
+trajectory, ``score="reach"``: the closest approach to the goal before any fall, plus
+``position_weight`` per metre of the farthest the object strays, plus one for a fall,
+the cost of ``examples/benchmarks/oracle_reach.py``, for a task that declares
+:class:`~lookahead_cli.contracts.GoalGeometry`). The best sequence
 found is the plan; the planner returns its actions one control step at a time until the
 next replan, and the next search starts from the plan's remainder (warm start).
 
@@ -29,9 +32,11 @@ new episode otherwise starts from the old plan's remainder for up to
 
 from __future__ import annotations
 
+import math
+
 import torch
 
-from ..contracts import DynamicsModel, Planner, Policy, Task
+from ..contracts import DynamicsModel, GoalGeometry, Planner, Policy, Task
 from .rollout import Bootstrap, ImaginedRollout, RolloutResult
 
 
@@ -42,7 +47,7 @@ class CEMPlanner(Planner):
         task: the task (reward, observation).
         policy: the guiding policy (its mean action starts a search with
             ``init="policy"``; its value bootstraps with a bootstrap other than
-            ``"none"``).
+            ``"none"``); ``None`` where neither is asked for (a search with no policy).
         dynamics: the model the sequences are scored in.
         horizon: imagined control steps per sequence (a multiple of ``knots``).
         knots: actions per sequence, each held ``horizon // knots`` steps.
@@ -63,17 +68,22 @@ class CEMPlanner(Planner):
         score: how a sequence is ranked: ``"return"`` (its discounted return) or
             ``"best_step"`` (its largest single-step reward: for a reward that peaks at
             the goal, its closest approach; sequences whose final state has fallen rank
-            below all others).
+            below all others) or ``"reach"`` (minus the trajectory's cost: its closest
+            approach (rad) to the goal before any fall, pi if it falls at once, plus
+            ``position_weight`` times the farthest (m) the object strays, plus 1 if it
+            falls at any step; the task must be a :class:`GoalGeometry`).
+        position_weight: cost (rad) per metre of stray under ``score="reach"``.
 
     Raises:
-        ValueError: sizes out of range (the plugin validates user options first).
+        ValueError: sizes out of range, or a policy asked for without one (the plugin
+            validates user options first).
     """
 
-    def __init__(self, task: Task, policy: Policy, dynamics: DynamicsModel, *,
+    def __init__(self, task: Task, policy: Policy | None, dynamics: DynamicsModel, *,
                  horizon: int, knots: int, population: int, elites: int, iterations: int,
                  init_std: float, min_std: float, smoothing: float, replan_every: int,
                  init: str, gamma: float, bootstrap: Bootstrap, device: torch.device,
-                 seed: int, score: str = "return") -> None:
+                 seed: int, score: str = "return", position_weight: float = 3.0) -> None:
         if knots < 1 or horizon < knots or horizon % knots:
             raise ValueError(f"need horizon a multiple of knots >= 1; got horizon={horizon} "
                              f"knots={knots}")
@@ -84,10 +94,15 @@ class CEMPlanner(Planner):
             raise ValueError(f"need 1 <= replan_every <= horizon; got {replan_every}")
         if init not in ("policy", "zero", "last_action"):
             raise ValueError(f"unknown init {init!r}")
+        if policy is None and init == "policy":
+            raise ValueError("init 'policy' needs a policy")
         if init == "last_action" and not task.layout.has("prev_action"):
             raise ValueError("init 'last_action' needs a prev_action component in the state")
-        if score not in ("return", "best_step"):
+        if score not in ("return", "best_step", "reach"):
             raise ValueError(f"unknown score {score!r}")
+        if score == "reach" and not isinstance(task, GoalGeometry):
+            raise ValueError("score 'reach' needs a task with rotation_distance and "
+                             "goal_distance (GoalGeometry)")
         self.task = task
         self.policy = policy
         self.action_size = int(dynamics.action_size)
@@ -100,6 +115,7 @@ class CEMPlanner(Planner):
         self.replan_every = int(replan_every)
         self.init = init
         self.scoring = score
+        self.position_weight = float(position_weight)
         self.device = torch.device(device)
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(int(seed))
@@ -129,6 +145,8 @@ class CEMPlanner(Planner):
         if self.init == "last_action":  # hold the command that led here
             last = state[:, self.task.layout.slice("prev_action")].float().clamp(-1.0, 1.0)
             return last[:, None].expand(batch, self.knots, size).clone()
+        if self.policy is None:  # refused in __init__; kept for the type checker
+            raise ValueError("init 'policy' needs a policy")
         dist, _ = self.policy.distribution_and_value(self.task.observe(state, goal))
         return dist.mean.float().clamp(-1.0, 1.0)[:, None].expand(batch, self.knots, size).clone()
 
@@ -147,7 +165,9 @@ class CEMPlanner(Planner):
             knots = (mean[:, None] + std[:, None] * noise).clamp(-1.0, 1.0)
             knots[:, 0] = mean.clamp(-1.0, 1.0)  # the current mean is always a candidate
             sequences = knots.repeat_interleave(self.hold, dim=2)  # [B, P, H, A]
-            returns = self.score(self.rollout.roll_action_sequences(state, goal, sequences))
+            result = self.rollout.roll_action_sequences(state, goal, sequences,
+                                                        keep_states=self.scoring == "reach")
+            returns = self.score(result, goal)
             top = torch.topk(returns, self.elites, dim=1, sorted=True)
             better = top.values[:, 0] > best_return
             best = torch.where(better[:, None, None], knots[rows, top.indices[:, 0]], best)
@@ -158,17 +178,40 @@ class CEMPlanner(Planner):
             std = (w * std + (1.0 - w) * elite.std(dim=1, unbiased=False)).clamp_min(self.min_std)
         return best, best_return
 
-    def score(self, result: RolloutResult) -> torch.Tensor:
-        """Each sequence's score ``[B, P]`` (higher is better): its return, or with
-        ``score="best_step"`` its largest single-step reward, every sequence whose final
-        imagined state has fallen ranked below every one that has not."""
+    def score(self, result: RolloutResult, goal: torch.Tensor) -> torch.Tensor:
+        """Each sequence's score ``[B, P]`` (higher is better) under ``goal`` ``[B, G]``:
+        its return; with ``score="best_step"`` its largest single-step reward, every
+        sequence whose final imagined state has fallen ranked below every one that has
+        not; with ``score="reach"`` minus its cost (:meth:`reach_cost`)."""
         if self.scoring == "return":
             return result.returns
+        if self.scoring == "reach":
+            return -self.reach_cost(result, goal)
         best = result.rewards.max(dim=2).values
         fallen = self.task.fallen(result.final_state).view(best.shape)
         finite = torch.where(torch.isfinite(best), best, torch.zeros_like(best))
         spread = finite.amax(dim=1, keepdim=True) - finite.amin(dim=1, keepdim=True) + 1.0
         return torch.nan_to_num(best, nan=-torch.inf) - fallen.float() * spread
+
+    def reach_cost(self, result: RolloutResult, goal: torch.Tensor) -> torch.Tensor:
+        """``[B, P]``: the closest approach (rad) to ``goal`` over the imagined states
+        before the first fall (pi when the first state has fallen), plus
+        ``position_weight`` times the farthest (m) the object strays at any step, plus
+        1 when it falls at any step; NaN states cost infinity."""
+        batch, population = result.returns.shape
+        states = torch.stack(result.states, dim=1)  # [B * P, H, S]
+        flat = states.reshape(-1, states.shape[-1])
+        g = goal.repeat_interleave(population, dim=0)
+        g = g.repeat_interleave(states.shape[1], dim=0)
+        task: GoalGeometry = self.task  # checked in __init__
+        dist = task.rotation_distance(flat, g).view(states.shape[:2])
+        stray = task.goal_distance(flat).view(states.shape[:2])
+        fallen = self.task.fallen(flat).view(states.shape[:2])
+        alive = torch.cumprod((~fallen).to(dist.dtype), dim=1).bool()
+        closest = torch.where(alive, dist, torch.full_like(dist, math.inf)).amin(dim=1)
+        closest = torch.where(torch.isfinite(closest), closest, torch.full_like(closest, math.pi))
+        cost = closest + self.position_weight * stray.amax(dim=1) + fallen.any(dim=1).float()
+        return torch.nan_to_num(cost, nan=math.inf).view(batch, population)
 
     def plan(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         """Actions ``[B, A]`` in ``[-1, 1]``: the current plan's action for this step,

@@ -9,7 +9,7 @@ import torch
 from pydantic import BaseModel, Field, ValidationError, ValidationInfo, field_validator
 
 from ..config import Options, format_validation_error
-from ..contracts import Discounted, DynamicsModel, PlannerPlugin, Policy, Task
+from ..contracts import Discounted, DynamicsModel, GoalGeometry, PlannerPlugin, Policy, Task
 from ..errors import UserError
 from .cem import CEMPlanner
 from .lookahead import LookaheadPlanner, SelectionRule
@@ -215,12 +215,20 @@ class CEMOptions(Options):
         "none", description="As the lookahead planner's: none = the imagined rewards "
         "alone (a teacher whose policy has no trained value); after_horizon adds "
         "gamma^H V(s_{H+1}).")
-    score: Literal["return", "best_step"] = Field(
+    score: Literal["return", "best_step", "reach"] = Field(
         "return", description="How sequences are ranked: return = the discounted sum "
         "of imagined rewards (plus the bootstrap), the usual MPC objective; best_step = "
         "the largest single-step reward (for this task's reward, which peaks at the goal: "
         "the closest approach), "
-        "every sequence whose last imagined state has fallen ranked below the others.")
+        "every sequence whose last imagined state has fallen ranked below the others; "
+        "reach = lowest cost first, the cost being the closest approach to the goal (rad) "
+        "before any fall, plus position_weight times the farthest (m) the object strays "
+        "from where it is held, plus 1 for a fall at any step (the search that reached "
+        "the paper's goals through the simulator; needs a task that reports those "
+        "distances, as the in-hand task does).")
+    position_weight: float = Field(3.0, ge=0.0, description="Cost (rad) per metre the "
+                                   "object strays, under score reach (3: the search that "
+                                   "reached the paper's goals).")
 
     @field_validator("knots")
     @classmethod
@@ -270,6 +278,10 @@ class CEMPlannerPlugin(PlannerPlugin):
         """
         opts = validated_options(options, CEMOptions)
         check_compatible(task, policy, dynamics)
+        if opts.score == "reach" and not isinstance(task, GoalGeometry):
+            raise UserError("planner.options.score 'reach' needs a task that reports its "
+                            "goal distances (rotation_distance, goal_distance); "
+                            f"{type(task).__name__} does not")
         if opts.init == "last_action" and not task.layout.has("prev_action"):
             raise UserError("planner.options.init 'last_action' needs a prev_action "
                             f"component in the state; this task's is {task.layout.describe()}")
@@ -278,4 +290,5 @@ class CEMPlannerPlugin(PlannerPlugin):
             population=opts.population, elites=opts.elites, iterations=opts.iterations,
             init_std=opts.init_std, min_std=opts.min_std, smoothing=opts.smoothing,
             replan_every=opts.replan_every, init=opts.init, gamma=opts.gamma,
-            bootstrap=opts.bootstrap, device=device, seed=seed, score=opts.score)
+            bootstrap=opts.bootstrap, device=device, seed=seed, score=opts.score,
+            position_weight=opts.position_weight)

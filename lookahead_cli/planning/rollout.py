@@ -184,12 +184,16 @@ class RolloutResult:
         steps: the actions of each imagined step, ``H`` tensors of ``[B * N, A]``.
         rewards: ``[B, N, H]`` each imagined step's reward, undiscounted (float32).
         final_state: ``[B * N, S]`` the imagined state after the last step.
+        states: the imagined state after each step, ``H`` tensors of ``[B * N, S]``
+            (the last is ``final_state``), when the rollout was asked to keep them;
+            otherwise empty.
     """
 
     returns: torch.Tensor
     steps: tuple[torch.Tensor, ...]
     rewards: torch.Tensor
     final_state: torch.Tensor
+    states: tuple[torch.Tensor, ...] = ()
 
     @property
     def first_actions(self) -> torch.Tensor:
@@ -208,7 +212,9 @@ class ImaginedRollout:
 
     Args:
         task: the task (observation and reward functions).
-        policy: gives ``pi(a|obs)`` and ``V(obs)`` through ``distribution_and_value``.
+        policy: gives ``pi(a|obs)`` and ``V(obs)`` through ``distribution_and_value``;
+            ``None`` for a rollout that never asks (given action sequences, no
+            bootstrap).
         dynamics: the deterministic model ``f(s, a)``.
         horizon: ``H``, imagined steps per trajectory (>= 1).
         gamma: discount of the imagined rewards and of the bootstrap value.
@@ -220,13 +226,14 @@ class ImaginedRollout:
         device: where the rollout computes.
 
     Raises:
-        ValueError: a horizon below 1, or an unknown bootstrap or autocast mode.
+        ValueError: a horizon below 1, an unknown bootstrap or autocast mode, or a
+            bootstrap without a policy.
     """
 
     def __init__(
         self,
         task: Task,
-        policy: Policy,
+        policy: Policy | None,
         dynamics: DynamicsModel,
         *,
         horizon: int,
@@ -241,6 +248,8 @@ class ImaginedRollout:
             raise ValueError(f"unknown bootstrap {bootstrap!r}")
         if autocast not in ("none", "bf16"):
             raise ValueError(f"unknown autocast {autocast!r}")
+        if policy is None and bootstrap != "none":
+            raise ValueError(f"bootstrap {bootstrap!r} needs a policy's value")
         self.task = task
         self.policy = policy
         self.dynamics = dynamics
@@ -249,6 +258,13 @@ class ImaginedRollout:
         self.bootstrap = bootstrap
         self.autocast = autocast
         self.device = torch.device(device)
+
+    @property
+    def _policy(self) -> Policy:
+        """The policy (only asked for where :meth:`evaluate` checked there is one)."""
+        if self.policy is None:
+            raise ValueError("this rollout has no policy")
+        return self.policy
 
     def _scope(self) -> contextlib.AbstractContextManager:
         """bf16 autocast around a whole rollout, so that each weight is cast once per
@@ -266,7 +282,7 @@ class ImaginedRollout:
 
     @torch.no_grad()
     def evaluate(self, state: torch.Tensor, goal: torch.Tensor, copies: int,
-                 source: ActionSource) -> RolloutResult:
+                 source: ActionSource, keep_states: bool = False) -> RolloutResult:
         """Imagine ``copies`` trajectories from each real state.
 
         Args:
@@ -274,14 +290,17 @@ class ImaginedRollout:
             goal: ``[B, G]`` goals.
             copies: ``N``, trajectories per real state (>= 1).
             source: the trajectories' actions.
+            keep_states: also return every imagined state (``RolloutResult.states``).
 
         Returns:
             The returns ``[B, N]`` and the actions of every step.
         """
         if copies < 1:
             raise ValueError(f"need N >= 1; got N={copies}")
+        if source.uses_policy and self.policy is None:
+            raise ValueError("these actions are sampled from a policy; the rollout has none")
         with self._scope():
-            return self._evaluate(state, goal, copies, source)
+            return self._evaluate(state, goal, copies, source, keep_states)
 
     def evaluate_action_sequences(self, state: torch.Tensor, goal: torch.Tensor,
                                   sequences: torch.Tensor) -> torch.Tensor:
@@ -294,9 +313,11 @@ class ImaginedRollout:
         return self.roll_action_sequences(state, goal, sequences).returns
 
     def roll_action_sequences(self, state: torch.Tensor, goal: torch.Tensor,
-                              sequences: torch.Tensor) -> RolloutResult:
+                              sequences: torch.Tensor, keep_states: bool = False
+                              ) -> RolloutResult:
         """:meth:`evaluate_action_sequences` with everything the rollout computed (the
-        per-step rewards and final states too).
+        per-step rewards and final states too; every imagined state with
+        ``keep_states``).
 
         Raises:
             ValueError: sequences of another batch or horizon.
@@ -305,10 +326,11 @@ class ImaginedRollout:
                 or sequences.shape[2] != self.horizon:
             raise ValueError(f"action sequences must be [{state.shape[0]}, N, "
                              f"{self.horizon}, A], got {list(sequences.shape)}")
-        return self.evaluate(state, goal, sequences.shape[1], FixedSequences(sequences))
+        return self.evaluate(state, goal, sequences.shape[1], FixedSequences(sequences),
+                             keep_states)
 
     def _evaluate(self, state: torch.Tensor, goal: torch.Tensor, n: int,
-                  source: ActionSource) -> RolloutResult:
+                  source: ActionSource, keep_states: bool) -> RolloutResult:
         task, horizon = self.task, self.horizon
         batch = state.shape[0]
         last_step = self.bootstrap == "last_step"
@@ -320,7 +342,7 @@ class ImaginedRollout:
         if source.uses_policy or (last_step and horizon == 1):
             with self._fp32():
                 obs = task.observe(state, goal)
-            dist, value = self.policy.distribution_and_value(obs)
+            dist, value = self._policy.distribution_and_value(obs)
         s = state.repeat_interleave(n, dim=0)
         g = goal.repeat_interleave(n, dim=0)
         returns = torch.zeros(batch * n, device=self.device)
@@ -328,12 +350,13 @@ class ImaginedRollout:
         steps: list[torch.Tensor] = []
         boot_value: torch.Tensor | None = None
         rewards: list[torch.Tensor] = []
+        states: list[torch.Tensor] = []
         for h in range(horizon):
             boot_here = last_step and h == horizon - 1
             if h > 0 and (source.uses_policy or boot_here):
                 with self._fp32():
                     obs = task.observe(s, g)
-                dist, value = self.policy.distribution_and_value(obs)
+                dist, value = self._policy.distribution_and_value(obs)
             if boot_here and value is not None:
                 boot_value = value.float().reshape(-1)
                 if h == 0:
@@ -347,14 +370,16 @@ class ImaginedRollout:
             rewards.append(reward)
             discount *= self.gamma
             steps.append(action)
+            if keep_states:
+                states.append(s_next)
             s = s_next
         if boot_value is None and self.bootstrap != "none":
             with self._fp32():
                 obs = task.observe(s, g)
-            _, value = self.policy.distribution_and_value(obs)
+            _, value = self._policy.distribution_and_value(obs)
             boot_value = value.float().reshape(-1)
         if boot_value is not None:
             returns += discount * boot_value  # discount == gamma ** H here
         returns = torch.nan_to_num(returns, nan=-torch.inf).view(batch, n)
         per_step = torch.stack(rewards, dim=1).view(batch, n, horizon)
-        return RolloutResult(returns, tuple(steps), per_step, s)
+        return RolloutResult(returns, tuple(steps), per_step, s, tuple(states))

@@ -3,6 +3,8 @@ replans its plan, and its options."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 from pydantic import ValidationError
@@ -93,16 +95,82 @@ def test_best_step_scores_the_closest_approach_and_ranks_falls_last():
     result = planner.rollout.roll_action_sequences(state, goal, seqs)
     assert result.rewards.shape == (1, 2, 4) and result.final_state.shape == (2, 4)
     assert result.returns[0, 0] > result.returns[0, 1]
-    assert torch.allclose(planner.score(result), torch.zeros(1, 2), atol=1e-6)
+    assert torch.allclose(planner.score(result, goal), torch.zeros(1, 2), atol=1e-6)
     # over 6 steps a=0.5 and a=0.4 pass through the goal (steps 4 and 5) and stay in
     # reach; a=(1, 1) ends at (3, 3), beyond FALL (3.0): it ranks below both
     seqs = torch.tensor([[[[0.5, 0.0]], [[0.4, 0.0]], [[1.0, 1.0]]]]).repeat_interleave(6, 2)
     far = make(horizon=6, knots=1, replan_every=1, score="best_step")
-    scores = far.score(far.rollout.roll_action_sequences(state, goal, seqs))
+    scores = far.score(far.rollout.roll_action_sequences(state, goal, seqs), goal)
     assert torch.allclose(scores[0, :2], torch.zeros(2), atol=1e-6)
     assert scores[0, 2] < -1.0
     with pytest.raises(ValueError, match="unknown score"):
         make(score="median")
+
+
+class GeometricPointTask(PointTask):
+    """The point task reporting its geometry: the distance to the goal stands in for the
+    goal angle, the distance from the origin for the stray."""
+
+    def rotation_distance(self, state, goal):
+        return (state[:, : self.dim] - goal).norm(dim=1)
+
+    def goal_distance(self, state):
+        return state[:, : self.dim].norm(dim=1)
+
+
+def make_reach(**kw) -> CEMPlanner:
+    settings = dict(horizon=6, knots=1, population=8, elites=2, iterations=1, init_std=0.5,
+                    min_std=0.01, smoothing=0.2, replan_every=1, init="zero", gamma=1.0,
+                    bootstrap="none", device=torch.device("cpu"), seed=0, score="reach")
+    settings.update(kw)
+    return CEMPlanner(GeometricPointTask(2), GaussianPolicy(2), PointDynamics(2), **settings)
+
+
+def test_reach_costs_closest_approach_before_a_fall_plus_stray_plus_a_fall():
+    # From pos 0, goal (1, 0), 6 steps of 0.5 * a: a=(0.5, 0) reaches the goal at step 4
+    # (closest 0, stray 1.5 at step 6); a=(0.4, 0) at step 5 (closest 0, stray 1.2);
+    # a=(1, 1) is closest at step 1, (0.5, 0.5), at sqrt(0.5), then leaves FALL (3.0) at
+    # step 5 (|(2.5, 2.5)| = 3.54): that approach, stray |(3, 3)|, plus 1.
+    planner = make_reach(position_weight=2.0)
+    state, goal = point_states(torch.zeros(1, 2)), torch.tensor([[1.0, 0.0]])
+    seqs = torch.tensor([[[[0.5, 0.0]], [[0.4, 0.0]], [[1.0, 1.0]]]]).repeat_interleave(6, 2)
+    result = planner.rollout.roll_action_sequences(state, goal, seqs, keep_states=True)
+    assert len(result.states) == 6 and torch.equal(result.states[-1], result.final_state)
+    cost = planner.reach_cost(result, goal)[0]
+    expected = torch.tensor([0.0 + 2.0 * 1.5, 0.0 + 2.0 * 1.2,
+                             math.sqrt(0.5) + 2.0 * math.hypot(3.0, 3.0) + 1.0])
+    assert torch.allclose(cost, expected, atol=1e-5), cost
+    assert torch.equal(planner.score(result, goal), -planner.reach_cost(result, goal))
+    # no stray cost: the two that reach tie, and a sequence that falls at once costs pi + 1
+    free = make_reach(position_weight=0.0)
+    start = point_states(torch.tensor([[2.9, 0.0]]))
+    seqs = torch.tensor([[[[1.0, 0.0]]]]).repeat_interleave(6, 2)
+    fell = free.reach_cost(free.rollout.roll_action_sequences(start, goal, seqs, True), goal)
+    assert torch.allclose(fell, torch.tensor([[math.pi + 1.0]]))
+    # without keep_states the rollout keeps none (the other scores need none)
+    assert planner.rollout.roll_action_sequences(state, goal, seqs).states == ()
+
+
+def test_reach_search_gets_to_the_goal_and_needs_a_task_with_geometry():
+    planner = make_reach(population=128, elites=8, iterations=4, knots=2, horizon=4,
+                         replan_every=2, position_weight=0.1)
+    pos, goal = torch.zeros(1, 2), torch.tensor([[0.6, -0.4]])
+    state = point_states(pos)
+    for _ in range(6):
+        action = planner.plan(state, goal)
+        pos = pos + STEP * action
+        state = torch.cat([pos, action], dim=1)
+    assert (pos - goal).norm() < 0.15, pos
+    with pytest.raises(ValueError, match="GoalGeometry"):
+        make(score="reach")
+    plugin = CEMPlannerPlugin()
+    with pytest.raises(UserError, match="score 'reach' needs a task"):
+        plugin.create(CEMOptions(score="reach"), PointTask(2), GaussianPolicy(2),
+                      PointDynamics(2), torch.device("cpu"), seed=0)
+    built = plugin.create(CEMOptions(score="reach", position_weight=5.0),
+                          GeometricPointTask(2), GaussianPolicy(2), PointDynamics(2),
+                          torch.device("cpu"), seed=0)
+    assert built.scoring == "reach" and built.position_weight == 5.0
 
 
 def test_last_action_init_holds_the_states_previous_action():
