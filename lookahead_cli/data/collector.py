@@ -136,7 +136,7 @@ class ActionSource:
 
 
 def run_shard(job: ShardJob, factory: Any = None, policy: Any = None,
-              progress: Callable[[int], None] | None = None,
+              progress: Callable[[int, list[float]], None] | None = None,
               should_stop: Callable[[], bool] | None = None) -> dict[str, Any]:
     """Collect ``job.transitions`` transitions into ``job.path``.
 
@@ -145,7 +145,8 @@ def run_shard(job: ShardJob, factory: Any = None, policy: Any = None,
         factory: the simulator factory (imported from ``job.sim_target`` if ``None``).
         policy: the loaded policy (loaded from ``job.policy_run`` if ``None`` and a run
             is given).
-        progress: called with the number of transitions added at every step.
+        progress: called at every step with the number of transitions added and the
+            successes (goals reached) of the episodes that finished at that step.
         should_stop: polled every step; when it turns true the shard is kept as a
             partial file and the job ends.
 
@@ -190,17 +191,21 @@ def run_shard(job: ShardJob, factory: Any = None, policy: Any = None,
                     result = env.step(action)
                     done = np.asarray(result.terminated) | np.asarray(result.truncated)
                     next_state = result.state
+                    finished: list[float] = []
                     if done.any():
                         next_state = np.where(done[:, None], result.info["final_state"],
                                               result.state)
                         for key, values in stats.items():
                             if key in result.info:
                                 values.extend(np.asarray(result.info[key])[done].tolist())
+                        if "episode_successes" in result.info:
+                            finished = np.asarray(result.info["episode_successes"],
+                                                  dtype=np.float64)[done].tolist()
                     writer.add(state, action, next_state, goal, result.reward, result.terminated,
                                result.truncated)
                     state, goal = result.state, result.goal
                     if progress is not None:
-                        progress(env.num_envs)
+                        progress(env.num_envs, finished)
                     if should_stop is not None and should_stop():
                         interrupted = True
                         writer.abort()
@@ -258,8 +263,9 @@ def check_policy(policy: Any, task: Any) -> None:
 def worker_main(job: ShardJob, queue: Any) -> None:
     """Entry point of a spawned worker: runs the job, reports through ``queue``.
 
-    Messages: ``("progress", index, n)``, ``("done", index, summary)``,
-    ``("error", index, message)``.
+    Messages: ``("progress", index, (n, successes))`` (transitions added and the
+    successes of the episodes finished since the last message), ``("done", index,
+    summary)``, ``("error", index, message)``.
     """
     import torch
 
@@ -267,20 +273,22 @@ def worker_main(job: ShardJob, queue: Any) -> None:
 
     torch.set_num_threads(1)
     pending, last = 0, time.perf_counter()
+    finished: list[float] = []
 
-    def progress(n: int) -> None:
-        nonlocal pending, last
+    def progress(n: int, successes: list[float]) -> None:
+        nonlocal pending, last, finished
         pending += n
+        finished += successes
         now = time.perf_counter()
         if now - last > 0.2:
-            queue.put(("progress", job.index, pending))
-            pending, last = 0, now
+            queue.put(("progress", job.index, (pending, finished)))
+            pending, last, finished = 0, now, []
 
     try:
         with StopFlag() as stop:
             summary = run_shard(job, progress=progress, should_stop=stop)
-        if pending:
-            queue.put(("progress", job.index, pending))
+        if pending or finished:
+            queue.put(("progress", job.index, (pending, finished)))
         queue.put(("done", job.index, summary))
     except PluginError as exc:  # the parent raises it again, with this traceback
         queue.put(("fault", job.index, (str(exc), "".join(traceback.format_exception(exc)))))

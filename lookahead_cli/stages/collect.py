@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from pydantic import Field
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
 from .. import layouts, runs
 from ..artifacts import load_policy_run
@@ -195,9 +195,8 @@ def _collect(resolved: Resolved, pr: Any, run_dir: Path | None, force: bool) -> 
                       f"({len(jobs)} worker(s) x {cfg.num_envs} copies) with {policy_text}",
                       highlight=False)
     started = time.perf_counter()
-    with runs.StopFlag() as stop, _progress(total) as (progress, task):
-        def advance(n: int) -> None:
-            progress.update(task, advance=n)
+    with runs.StopFlag() as stop, _progress(total) as bar:
+        advance = bar.advance
 
         if len(jobs) == 1:
             summaries = [run_shard(jobs[0], factory=factory,
@@ -221,17 +220,30 @@ def _collect(resolved: Resolved, pr: Any, run_dir: Path | None, force: bool) -> 
 
 
 class _progress:
-    """A rich progress bar over transitions, on stderr."""
+    """A rich progress bar over transitions on stderr, with the episodes finished so far
+    and their mean goals reached (a teacher's quality shows while it collects)."""
 
     def __init__(self, total: int) -> None:
         self.progress = progress_display(TextColumn("[bold]collect[/]"), BarColumn(),
                                          MofNCompleteColumn(), TextColumn("transitions"),
+                                         TextColumn("{task.fields[episodes]}"),
                                          TimeRemainingColumn())
-        self.task = self.progress.add_task("collect transitions", total=total)
+        self.task = self.progress.add_task("collect transitions", total=total,
+                                           episodes="")
+        self.episodes, self.successes = 0, 0.0
 
-    def __enter__(self) -> tuple[Progress, Any]:
+    def advance(self, n: int, successes: list[float]) -> None:
+        """``n`` transitions more; ``successes`` of the episodes that just finished."""
+        clean = [v for v in successes if math.isfinite(v)]
+        self.episodes += len(clean)
+        self.successes += sum(clean)
+        text = (f"| {self.episodes} episodes done, {self.successes / self.episodes:.2f} "
+                "goals per episode" if self.episodes else "")
+        self.progress.update(self.task, advance=n, episodes=text)
+
+    def __enter__(self) -> _progress:
         self.progress.start()
-        return self.progress, self.task
+        return self
 
     def __exit__(self, *exc: object) -> None:
         self.progress.stop()
@@ -263,7 +275,7 @@ def _run_workers(jobs: list[ShardJob], advance: Any) -> list[dict[str, Any]]:
                     break
                 continue
             if kind == "progress":
-                advance(payload)
+                advance(*payload)
             elif kind == "done":
                 summaries[index] = payload
             else:

@@ -107,12 +107,37 @@ def test_interrupted_collection_keeps_a_partial_shard(fake_plugins, tmp_path):
                    sim_name="fakelin", sim_options={}, num_envs=3, seed=0,
                    transitions=300, path=str(final))
     steps = []
-    summary = run_shard(job, factory=fake.FakeLinearSim(), progress=steps.append,
+    summary = run_shard(job, factory=fake.FakeLinearSim(),
+                        progress=lambda n, finished: steps.append(n),
                         should_stop=lambda: len(steps) >= 7)
     assert summary["interrupted"] and summary["transitions"] == 21
     assert not final.exists() and summary["path"] == str(tmp_path / "stopped.partial-1.h5")
     with TransitionDataset(summary["path"]) as ds:
         assert not ds.complete and ds.num_transitions == 21
+
+
+def test_progress_receives_each_finished_episodes_successes(fake_plugins, tmp_path):
+    from lookahead_cli.data.collector import ShardJob, run_shard
+    from lookahead_cli.stages.collect import _progress
+    from tests.fakes import linear as fake
+
+    job = ShardJob(index=0, sim_target="tests.fakes.linear:FakeLinearSim",
+                   sim_name="fakelin", sim_options={}, num_envs=3, seed=0,
+                   transitions=300, path=str(tmp_path / "d.h5"))
+    calls = []
+    summary = run_shard(job, factory=fake.FakeLinearSim(),
+                        progress=lambda n, finished: calls.append((n, finished)))
+    assert sum(n for n, _ in calls) == summary["transitions"] == 300
+    finished = [v for _, f in calls for v in f]
+    assert len(finished) == summary["finished_episodes"] > 0
+    assert all(v == 0.0 for v in finished)  # the fake sim reaches no goal
+    bar = _progress(10)
+    bar.advance(4, [])
+    assert bar.progress.tasks[0].fields["episodes"] == ""
+    bar.advance(4, [2.0, 1.0, float("nan")])  # NaN: not a finished episode's count
+    bar.advance(2, [0.0])
+    assert bar.progress.tasks[0].completed == 10
+    assert bar.progress.tasks[0].fields["episodes"] == "| 3 episodes done, 1.00 goals per episode"
 
 
 def test_ctrl_c_during_collect_exits_130_and_lists_partial_shards(fake_plugins, tmp_path,
