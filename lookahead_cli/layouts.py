@@ -76,6 +76,11 @@ RESERVED: dict[str, Reserved] = {
         "action", "the action of the step that led to this state, in [-1, 1]",
         "models copy the action into it instead of predicting it; left out of the RMSE "
         "and the MAE; the no-change baseline copies the action into it too"),
+    "servo_setpoint": Reserved(
+        "action", "the position servos' setpoints (rad), one per action, in action order: "
+        "what the actuators hold (task option include_setpoints)",
+        "left out of observations; predicted by models like any component; the MuJoCo "
+        "oracle loads it instead of guessing the setpoints"),
 }
 
 

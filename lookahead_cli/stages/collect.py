@@ -226,10 +226,12 @@ class _progress:
     def __init__(self, total: int) -> None:
         self.progress = progress_display(TextColumn("[bold]collect[/]"), BarColumn(),
                                          MofNCompleteColumn(), TextColumn("transitions"),
-                                         TextColumn("{task.fields[episodes]}"),
+                                         TextColumn("| {task.fields[episodes]} episodes "
+                                                    "done, {task.fields[goals_per_episode]} "
+                                                    "goals per episode"),
                                          TimeRemainingColumn())
-        self.task = self.progress.add_task("collect transitions", total=total,
-                                           episodes="")
+        self.task = self.progress.add_task("collect transitions", total=total, episodes=0,
+                                           goals_per_episode="-")
         self.episodes, self.successes = 0, 0.0
 
     def advance(self, n: int, successes: list[float]) -> None:
@@ -237,9 +239,9 @@ class _progress:
         clean = [v for v in successes if math.isfinite(v)]
         self.episodes += len(clean)
         self.successes += sum(clean)
-        text = (f"| {self.episodes} episodes done, {self.successes / self.episodes:.2f} "
-                "goals per episode" if self.episodes else "")
-        self.progress.update(self.task, advance=n, episodes=text)
+        mean = f"{self.successes / self.episodes:.2f}" if self.episodes else "-"
+        self.progress.update(self.task, advance=n, episodes=self.episodes,
+                             goals_per_episode=mean)
 
     def __enter__(self) -> _progress:
         self.progress.start()

@@ -136,20 +136,32 @@ class InHandTaskOptions(Options):
         False, description="Add the object's angular velocity (rad/s) to the state "
         "(not in the paper's state).",
     )
+    include_setpoints: bool = Field(
+        False, description="Add the position servos' setpoints (rad, one per action; "
+        "component servo_setpoint, last in the state) to the state, for the dynamics "
+        "model and the oracle only: observations leave it out. MuJoCo's servos ramp their "
+        "setpoints at no more than max_joint_velocity, a memory the rest of the state "
+        "lacks, so without it the oracle guesses them and mispredicts (the cube's angular "
+        "velocity by 0.3 rad/s a step); with it the MuJoCo oracle repeats the environment's "
+        "step exactly. PyBullet's motors follow their targets without memory: there it is "
+        "the targets. Fully actuated hands only.",
+    )
     max_episode_steps: int = Field(
         600, gt=0, description="Episode time limit in control steps (paper: 600 at 60 Hz)."
     )
 
 
 def state_layout(num_joints: int, action_size: int, angular_velocity: bool,
-                 command: bool = False) -> StateLayout:
+                 command: bool = False, setpoints: bool = False) -> StateLayout:
     """The in-hand state layout.
 
     ``joint_pos, joint_vel, object_pos, object_quat, object_linvel, [object_angvel],
-    prev_action, [command]``: 61 values for 17 joints and 17 actions, 50 for 17 joints and
-    6 actions. ``command`` (when actions are filtered: relative or averaged) is the
-    command the hand follows, in the action's [-1, 1] units; the next command depends on
-    it, so the state must hold it for a model or the planner to predict the next step.
+    prev_action, [command], [servo_setpoint]``: 61 values for 17 joints and 17 actions, 50
+    for 17 joints and 6 actions. ``command`` (when actions are filtered: relative or
+    averaged) is the command the hand follows, in the action's [-1, 1] units; the next
+    command depends on it, so the state must hold it for a model or the planner to predict
+    the next step. ``servo_setpoint`` (``include_setpoints``) is what the servos hold, in
+    rad, one per action: the actuators' own memory, for models and the oracle.
     """
     comps: list[tuple[str, int]] = [
         ("joint_pos", num_joints),
@@ -163,6 +175,8 @@ def state_layout(num_joints: int, action_size: int, angular_velocity: bool,
     comps.append(("prev_action", action_size))
     if command:
         comps.append(("command", action_size))
+    if setpoints:
+        comps.append(("servo_setpoint", action_size))
     return StateLayout(tuple(comps))
 
 
@@ -248,10 +262,16 @@ class InHandTask(Task):
         #: whether the hand follows a filtered command rather than the action itself
         self.filters_actions = (options.action_mode != "absolute"
                                 or options.target_moving_average < 1.0)
+        if options.include_setpoints and not (self.action_size == num_joints and bool(
+                (index == torch.arange(num_joints)).all())):
+            raise UserError("include_setpoints: fully actuated hands only (one servo per "
+                            "joint); this hand's actions drive several joints")
         self.layout = state_layout(num_joints, self.action_size, options.include_angular_velocity,
-                                   self.filters_actions)
-        self.obs_size = self.layout.size + 8
+                                   self.filters_actions, options.include_setpoints)
         s = self.layout.slices()
+        #: observations are the state up to here (the servos' setpoints left out)
+        self._observed = s["servo_setpoint"].start if "servo_setpoint" in s else self.layout.size
+        self.obs_size = self._observed + 8
         self._jp = s["joint_pos"]
         self._pos = s["object_pos"]
         self._quat = s["object_quat"]
@@ -327,9 +347,10 @@ class InHandTask(Task):
     # ------------------------------------------------------------------ contract
 
     def observe(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        """``state ++ goal ++ canonical(object_quat * conj(goal))``: ``[B, obs_size]``."""
+        """``state ++ goal ++ canonical(object_quat * conj(goal))``: ``[B, obs_size]``
+        (the state without ``servo_setpoint``, which is for models and the oracle)."""
         diff = quat.canonical(quat.difference(state[..., self._quat], goal))
-        return torch.cat((state, goal, diff), dim=-1)
+        return torch.cat((state[..., : self._observed], goal, diff), dim=-1)
 
     def reward(
         self,

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 from lookahead_rh8d import rh8d
-from lookahead_rh8d.actuation import TENDONS
+from lookahead_rh8d.actuation import TENDONS, build_task
 
 from .options import MuJoCoOptions
 from .scene import Scene, build_model, holding_motor_positions
@@ -89,6 +89,10 @@ class MuJoCoPhysics:
         self._renderer: mujoco.Renderer | None = None
         self._substeps = o.substeps
         self._obj_body = self.model.body("object").id
+        # where the state holds the servos' setpoints (task option include_setpoints)
+        layout = build_task(o).layout
+        self._setpoints = layout.slice("servo_setpoint") if layout.has("servo_setpoint") \
+            else None
 
     # ------------------------------------------------------------------ control
 
@@ -151,6 +155,8 @@ class MuJoCoPhysics:
             for j, i in enumerate(rows):
                 rot = self.datas[i].xmat[self._obj_body].reshape(3, 3)
                 out[j, k + 10:k + 13] = rot @ qvel[j, v + 3:v + 6]
+        if self._setpoints is not None:
+            out[:, self._setpoints] = self.setpoint[rows]
 
     def read(self, i: int, out: np.ndarray) -> None:
         """Copy ``i``'s physical state into ``out`` (one state row)."""
@@ -183,7 +189,9 @@ class MuJoCoPhysics:
         servos' setpoints, which the state leaves out, are put where they hold each
         joint at its velocity (``kp (s - q) = kv qdot``, a servo tracking its ramp; ``s =
         q`` with the velocity feed-forward), the tendon motors where they hold the
-        fingers at their positions and velocities."""
+        fingers at their positions and velocities. With ``include_setpoints`` the
+        servos' setpoints are the state's ``servo_setpoint`` instead: the copy then
+        steps exactly as the environment it was read from."""
         sc, m, d = self.scene, self.model, self.datas[i]
         row = np.asarray(row, dtype=np.float64)
         n = len(sc.qpos)
@@ -199,8 +207,11 @@ class MuJoCoPhysics:
         if self.angular:  # the state's angular velocity is in the world frame
             d.qvel[v + 3:v + 6] = rotation_matrix(quat).T @ row[base + 10:base + 13]
         k = self.pos_local
-        self.setpoint[i] = np.clip(row[:n][k] + sc.servo_lag * row[n:2 * n][k],
-                                   self.lower[k], self.upper[k])
+        if self._setpoints is not None:  # the state holds them: exact
+            self.setpoint[i] = np.clip(row[self._setpoints], self.lower[k], self.upper[k])
+        else:  # guessed: where a servo tracking its ramp would be
+            self.setpoint[i] = np.clip(row[:n][k] + sc.servo_lag * row[n:2 * n][k],
+                                       self.lower[k], self.upper[k])
         d.act[sc.servo_act] = self.setpoint[i]
         self.hold_tendons(i, row[:n], row[n:2 * n])
         mujoco.mj_forward(m, d)

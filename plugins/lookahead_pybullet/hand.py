@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 from lookahead_rh8d import rh8d
-from lookahead_rh8d.actuation import TENDONS, UNDER_POSITION_JOINTS
+from lookahead_rh8d.actuation import TENDONS, UNDER_POSITION_JOINTS, build_task
 from lookahead_rh8d.rh8d import GRAVITY, MOUNT_POSITION, MOUNT_QUAT
 from lookahead_rh8d.synergy import AdaptiveSynergy
 
@@ -88,12 +88,18 @@ class HandSim:
         self.lower = np.asarray(lower)
         self.upper = np.asarray(upper)
         self._setup_dynamics(index)
+        self.targets = np.zeros(len(self.joints))  # the motors' targets (rad), last set
         self._setup_motors(index)
         self._load_object((0.0, 0.0, 0.1), (0.0, 0.0, 0.0, 1.0))
         self.spawn = np.array([0.0, 0.0, asset.half_height])
         self.goal_body: int | None = None
         self.angular = o.task.include_angular_velocity
         self.state_size = 2 * len(self.joints) + 10 + (3 if self.angular else 0)
+        # where the state holds the servos' setpoints (task option include_setpoints):
+        # PyBullet's position motors have no memory, so they are the targets last set
+        layout = build_task(o).layout
+        self._setpoints = layout.slice("servo_setpoint") if layout.has("servo_setpoint") \
+            else None
 
     def _setup_dynamics(self, index: dict[str, int]) -> None:
         """Friction 1 on every hand link; URDF damping times ``joint_damping_scale``."""
@@ -181,6 +187,7 @@ class HandSim:
 
     def set_position_targets(self, targets: np.ndarray) -> None:
         """Targets (rad) of the position-controlled joints, in their order."""
+        self.targets = np.asarray(targets, dtype=np.float64).copy()
         pb.setJointMotorControlArray(
             self.hand, self.pos_joints, pb.POSITION_CONTROL, targetPositions=targets.tolist(),
             forces=self._forces, positionGains=self._kp, velocityGains=self._kd,
@@ -224,6 +231,8 @@ class HandSim:
         out[k + 7:k + 10] = lin
         if self.angular:
             out[k + 10:k + 13] = ang
+        if self._setpoints is not None:
+            out[self._setpoints] = self.targets
 
     def reset(self, joint_pos: np.ndarray, obj_pos: np.ndarray, obj_quat: np.ndarray) -> None:
         """Place the joints (at rest, motors holding them) and a new object (at rest)."""

@@ -133,11 +133,13 @@ def test_progress_receives_each_finished_episodes_successes(fake_plugins, tmp_pa
     assert all(v == 0.0 for v in finished)  # the fake sim reaches no goal
     bar = _progress(10)
     bar.advance(4, [])
-    assert bar.progress.tasks[0].fields["episodes"] == ""
+    fields = bar.progress.tasks[0].fields
+    assert (fields["episodes"], fields["goals_per_episode"]) == (0, "-")
     bar.advance(4, [2.0, 1.0, float("nan")])  # NaN: not a finished episode's count
     bar.advance(2, [0.0])
+    fields = bar.progress.tasks[0].fields
     assert bar.progress.tasks[0].completed == 10
-    assert bar.progress.tasks[0].fields["episodes"] == "| 3 episodes done, 1.00 goals per episode"
+    assert (fields["episodes"], fields["goals_per_episode"]) == (3, "1.00")
 
 
 def test_ctrl_c_during_collect_exits_130_and_lists_partial_shards(fake_plugins, tmp_path,

@@ -40,3 +40,21 @@ def test_oracle_rows_are_independent_of_their_order_and_batch() -> None:
     oracle.close()
     np.testing.assert_array_equal(forward, backward)
     np.testing.assert_array_equal(forward, single)
+
+
+def test_with_the_servos_setpoints_in_the_state_the_oracle_steps_exactly_as_the_env() -> None:
+    # The servos' setpoints are MuJoCo's own memory (they ramp at max_joint_velocity):
+    # guessed, the oracle mispredicts the cube's angular velocity; loaded from the state
+    # (include_setpoints), it repeats the environment's step up to float32 rounding.
+    errors = {}
+    for setpoints in (False, True):
+        options = MuJoCoOptions(task={"include_angular_velocity": True,
+                                      "include_setpoints": setpoints})
+        state, action, nxt = real_transitions(SIM, options, steps=20)
+        oracle = SIM.make_oracle(options)
+        pred = oracle.next_states(state, action)
+        oracle.close()
+        errors[setpoints] = float(np.abs(pred - nxt).max())
+        layout = SIM.make_task(options).layout
+        assert layout.has("servo_setpoint") == setpoints
+    assert errors[True] < 1e-3 < errors[False], errors

@@ -69,3 +69,25 @@ def test_oracle_follows_the_filtered_command(backend):
     err_oracle = np.sqrt(np.mean((pred - nxt) ** 2))
     err_still = np.sqrt(np.mean((state - nxt) ** 2))
     assert err_oracle < 0.2 * err_still, (err_oracle, err_still)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_setpoints_in_the_state_keep_the_contract_and_track_the_targets(backend):
+    factory = registry.load("simulator", backend)
+    options = factory.Options(task={"include_setpoints": True})
+    report = check_simulator(factory, options,
+                             SimCheckOptions(num_envs=2, steps=20, determinism_steps=10))
+    assert report.ok, report.lines()
+    batch = make_hand_batch(backend, task={"include_setpoints": True})
+    batch.reset(0)
+    task = batch.task
+    sp, jp = task.layout.slice("servo_setpoint"), task.layout.slice("joint_pos")
+    # at a reset the servos hold the reset pose
+    np.testing.assert_allclose(batch.state[0, sp], batch.state[0, jp], atol=1e-5)
+    action = np.full((1, task.action_size), 0.3, dtype=np.float32)
+    targets = task.joint_targets(torch.from_numpy(action))[0].numpy()
+    for _ in range(40):
+        out = batch.step(action)
+    # PyBullet: the targets at once; MuJoCo: ramped there at max_joint_velocity
+    np.testing.assert_allclose(out["state"][0, sp], targets, atol=1e-4)
+    batch.close()

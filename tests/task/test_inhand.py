@@ -187,6 +187,20 @@ def test_isaacgymenvs_mode_samples_a_turn_about_x_after_one_about_y() -> None:
     assert float(z[:, 0].min()) < -0.99 and float(z[:, 0].max()) > 0.99
 
 
+def test_setpoints_close_the_state_and_stay_out_of_observations() -> None:
+    task = full_task(include_setpoints=True, target_moving_average=0.5)
+    assert task.layout.names[-3:] == ("prev_action", "command", "servo_setpoint")
+    assert task.layout.size == 61 + 17 + 17 and task.obs_size == 61 + 17 + 8
+    state = make_state(task, 2)
+    state[:, task.layout.slice("servo_setpoint")] = 7.0
+    obs = task.observe(state, quat.identity(2))
+    torch.testing.assert_close(obs[:, :78], state[:, :78])  # the setpoints left out
+    assert not bool((obs == 7.0).any())
+    with pytest.raises(UserError, match="include_setpoints: fully actuated hands only"):
+        InHandTask(InHandTaskOptions(include_setpoints=True), LOWER, UPPER, 6, SPAWN,
+                   UNDER_MAP)
+
+
 def test_filtered_actions_add_the_command_to_the_state() -> None:
     assert not full_task().filters_actions
     for kw in ({"action_mode": "relative"}, {"target_moving_average": 0.5}):
