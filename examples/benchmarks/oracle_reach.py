@@ -6,7 +6,8 @@ task's goals (uniform on SO(3) by default, the paper's), and runs the task's epi
 (``max_episode_steps`` control steps, a new goal after each success, ended by a fall)
 with the ``cem`` planner (``lookahead_cli/planning/cem.py``) in place of a policy,
 planning through the ``oracle`` dynamics plugin (the simulator itself, from the true
-state): every ``--replan`` control steps, ``--population`` open-loop plans of
+state, which holds the servos' setpoints, ``include_setpoints``, so that on MuJoCo the
+oracle steps exactly as the environment): every ``--replan`` control steps, ``--population`` open-loop plans of
 ``--knots`` actions over ``--horizon`` steps (each knot held ``horizon / knots`` steps;
 the first round centred on the last plan's remainder, or at an episode's start on the
 state's ``prev_action``, the action holding the reset pose), ``--iterations`` rounds
@@ -49,6 +50,7 @@ def run_hand(sim, hand: int, args) -> dict:
     options = sim.Options.model_validate({
         "object": args.object, "wrist_adduction": hand == 18,
         "task": {"spawn_mode": "resting", "include_angular_velocity": True,
+                 "include_setpoints": True,
                  "goal_mode": args.goal_mode, "max_episode_steps": args.steps}})
     task = sim.make_task(options)
     env = sim.make_env(options, args.episodes, args.seed)
