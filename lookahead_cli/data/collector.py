@@ -260,8 +260,10 @@ def check_policy(policy: Any, task: Any) -> None:
                         "simulator options the policy was trained with")
 
 
-def worker_main(job: ShardJob, queue: Any) -> None:
-    """Entry point of a spawned worker: runs the job, reports through ``queue``.
+def worker_main(job: ShardJob, queue: Any, stop_event: Any = None) -> None:
+    """Entry point of a spawned worker: runs the job, reports through ``queue``; stops
+    (keeping a partial shard) on its own Ctrl-C or SIGTERM or when ``stop_event`` (a
+    ``multiprocessing`` event the parent sets) is set.
 
     Messages: ``("progress", index, (n, successes))`` (transitions added and the
     successes of the episodes finished since the last message), ``("done", index,
@@ -286,7 +288,10 @@ def worker_main(job: ShardJob, queue: Any) -> None:
 
     try:
         with StopFlag() as stop:
-            summary = run_shard(job, progress=progress, should_stop=stop)
+            def should_stop() -> bool:
+                return stop() or (stop_event is not None and stop_event.is_set())
+
+            summary = run_shard(job, progress=progress, should_stop=should_stop)
         if pending or finished:
             queue.put(("progress", job.index, (pending, finished)))
         queue.put(("done", job.index, summary))

@@ -203,7 +203,7 @@ def _collect(resolved: Resolved, pr: Any, run_dir: Path | None, force: bool) -> 
                                    policy=pr.policy if pr is not None else None,
                                    progress=advance, should_stop=stop)]
         else:
-            summaries = _run_workers(jobs, advance)
+            summaries = _run_workers(jobs, advance, stop)
     interrupted = any(s["interrupted"] for s in summaries)
     if not interrupted and len(jobs) > 1:
         merge_datasets([Path(s["path"]) for s in summaries], out, overwrite=force)
@@ -251,14 +251,21 @@ class _progress:
         self.progress.stop()
 
 
-def _run_workers(jobs: list[ShardJob], advance: Any) -> list[dict[str, Any]]:
-    """Run every job in its own spawned process; returns their summaries in order."""
+def _run_workers(jobs: list[ShardJob], advance: Any,
+                 should_stop: Any) -> list[dict[str, Any]]:
+    """Run every job in its own spawned process; returns their summaries in order.
+
+    When ``should_stop()`` turns true (this process got Ctrl-C or SIGTERM: a signal sent
+    to it alone, not to its process group, reaches no worker) the workers are told
+    through a shared event, and each keeps its partial shard."""
     import multiprocessing as mp
     import queue as queue_mod
 
     ctx = mp.get_context("spawn")
     messages = ctx.Queue()
-    procs = {j.index: ctx.Process(target=worker_main, args=(j, messages), daemon=False)
+    stop_event = ctx.Event()
+    procs = {j.index: ctx.Process(target=worker_main, args=(j, messages, stop_event),
+                                  daemon=False)
              for j in jobs}
     for p in procs.values():
         p.start()
@@ -267,6 +274,8 @@ def _run_workers(jobs: list[ShardJob], advance: Any) -> list[dict[str, Any]]:
     fault: str | None = None
     try:
         while len(summaries) < len(procs):
+            if should_stop() and not stop_event.is_set():
+                stop_event.set()
             try:
                 kind, index, payload = messages.get(timeout=0.5)
             except queue_mod.Empty:

@@ -167,6 +167,29 @@ def test_ctrl_c_during_collect_exits_130_and_lists_partial_shards(fake_plugins, 
     assert manifest["status"] == "interrupted"
 
 
+def test_a_stop_sent_to_collect_alone_reaches_its_workers(fake_plugins, tmp_path, monkeypatch):
+    # kill -INT <pid> (or a scheduler's SIGTERM) reaches the parent only, not its process
+    # group: the parent must tell the workers, which keep their partial shards.
+    from lookahead_cli import runs
+
+    class StopLater(runs.StopFlag):
+        calls = 0
+
+        def __call__(self) -> bool:
+            StopLater.calls += 1
+            return StopLater.calls >= 3
+
+    monkeypatch.setattr(runs, "StopFlag", StopLater)  # the parent's; the workers' are real
+    out = tmp_path / "d.h5"
+    result = runner.invoke(app, ["collect", "--sim", "fakelin", "--transitions", "4000000",
+                                 "--num-envs", "2", "--workers", "2", "--out", str(out),
+                                 "--run-dir", str(tmp_path / "run"), "--json"])
+    assert result.exit_code == 130, result.output
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    assert report["interrupted"] and 0 < report["transitions"] < 4000000
+    assert len(report["partial_shards"]) == 2 and not out.exists()
+
+
 def test_fit_refuses_a_dataset_whose_layout_differs_from_its_simulator(fake_plugins, tmp_path):
     from lookahead_cli.data.synthetic import TINY_LINEAR_LAYOUT, write_linear_dataset
 
