@@ -143,3 +143,25 @@ def test_the_18_joint_cube_policy_reaches_the_papers_goals():
     # starts; 3 goals in these 8 episodes), which no 17-joint policy here does (0.00-0.04)
     reached = _goals_reached(ADDUCTION_SET / "policy", "any", 8)
     assert sum(reached) >= 1, reached
+
+
+TEACHERS = sorted((SOURCE_PRETRAINED.parent / "teachers").glob("*/transitions.h5"))
+
+
+@pytest.mark.parametrize("path", TEACHERS, ids=lambda p: p.parent.name)
+def test_shipped_teacher_datasets_are_complete_and_reach_goals(path):
+    # a demonstration set a later session clones (train-policy --demos) or a resumed run
+    # reads: complete, on the paper's hand, and its episodes reach goals (the reward's
+    # success bonus, 250, appears about 1.59 times per finished episode)
+    import numpy as np
+
+    from lookahead_cli.data.reader import TransitionDataset
+
+    readme = (path.parents[1] / "README.md").read_text()
+    assert f"`{path.parent.name}/transitions.h5`" in readme
+    with TransitionDataset(path) as ds:
+        assert ds.complete and ds.num_transitions > 20_000
+        assert ds.layout.has("servo_setpoint") and ds.action_size == 17
+        reward = ds.read(0, ds.num_transitions, ("reward",))["reward"]
+    goals = int((np.asarray(reward) > 100.0).sum())
+    assert goals >= 40, goals
