@@ -7,8 +7,8 @@ task's goals (uniform on SO(3) by default, the paper's), and runs the task's epi
 with the ``cem`` planner (``lookahead_cli/planning/cem.py``) in place of a policy,
 planning through the ``oracle`` dynamics plugin (the simulator itself, from the true
 state, which holds the servos' setpoints, ``include_setpoints``, so that on MuJoCo the
-oracle steps exactly as the environment): every ``--replan`` control steps, ``--population`` open-loop plans of
-``--knots`` actions over ``--horizon`` steps (each knot held ``horizon / knots`` steps;
+oracle steps exactly as the environment): every ``--replan`` control steps,
+``--population`` open-loop plans of ``--knots`` actions over ``--horizon`` steps (each knot held ``horizon / knots`` steps;
 the first round centred on the last plan's remainder, or at an episode's start on the
 state's ``prev_action``, the action holding the reset pose), ``--iterations`` rounds
 keeping the ``--elites`` of lowest cost, the planner's ``score: reach``: a plan's
