@@ -8,9 +8,10 @@ with the ``cem`` planner (``lookahead_cli/planning/cem.py``) in place of a polic
 planning through the ``oracle`` dynamics plugin (the simulator itself, from the true
 state, which holds the servos' setpoints, ``include_setpoints``, so that on MuJoCo the
 oracle steps exactly as the environment): every ``--replan`` control steps,
-``--population`` open-loop plans of ``--knots`` actions over ``--horizon`` steps (each knot held ``horizon / knots`` steps;
-the first round centred on the last plan's remainder, or at an episode's start on the
-state's ``prev_action``, the action holding the reset pose), ``--iterations`` rounds
+``--population`` open-loop plans of ``--knots`` actions over ``--horizon`` steps
+(each knot held ``horizon / knots`` steps; the first round centred on the last plan's
+remainder, or at an episode's start on the state's ``prev_action``, the action holding
+the reset pose), ``--iterations`` rounds
 keeping the ``--elites`` of lowest cost, the planner's ``score: reach``: a plan's
 closest approach to the goal (rad) before any fall, plus ``--position-weight`` times
 the farthest (m) the object strays from its spawn point, plus one if it falls. The best
