@@ -35,7 +35,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -44,6 +46,9 @@ from lookahead_cli import registry
 from lookahead_cli.contracts import TransitionOracle
 from lookahead_cli.errors import UserError
 from lookahead_cli.planning.cem import CEMPlanner
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tilt_reach import add_search_arguments  # noqa: E402  (the sibling benchmark's options)
 
 
 def run_hand(sim, hand: int, args) -> dict:
@@ -104,24 +109,13 @@ def run_hand(sim, hand: int, args) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sim", default="mujoco", help="simulator plugin with an oracle")
-    parser.add_argument("--object", default="cube")
-    parser.add_argument("--hands", default="17,18",
-                        help="17: the paper's hand (wrist adduction fixed); 18: adduction actuated")
+    add_search_arguments(parser, horizon=30, knots=3, population=64, elites=8, iterations=3)
     parser.add_argument("--goal-mode", default="any", help="the task's goal_mode (any: uniform)")
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--steps", type=int, default=600, help="control steps per episode")
-    parser.add_argument("--horizon", type=int, default=30, help="control steps per plan")
-    parser.add_argument("--knots", type=int, default=3, help="action knots per plan")
     parser.add_argument("--replan", type=int, default=10, help="control steps between plans")
-    parser.add_argument("--population", type=int, default=64)
-    parser.add_argument("--elites", type=int, default=8)
-    parser.add_argument("--iterations", type=int, default=3)
-    parser.add_argument("--std", type=float, default=0.5, help="initial action std")
-    parser.add_argument("--min-std", type=float, default=0.05)
     parser.add_argument("--position-weight", type=float, default=10.0,
                         help="cost (rad) per metre the object strays from its spawn point")
-    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--verbose", action="store_true", help="print progress per plan")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)

@@ -39,6 +39,24 @@ from lookahead_cli.task import quat
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0)}
 
 
+def add_search_arguments(parser: argparse.ArgumentParser, *, horizon: int, knots: int,
+                         population: int, elites: int, iterations: int) -> None:
+    """The options both search benchmarks share (``--sim`` to ``--hands``, the plan's
+    sizes, ``--std``, ``--min-std``, ``--seed``), with each one's defaults."""
+    parser.add_argument("--sim", default="mujoco", help="simulator plugin with an oracle")
+    parser.add_argument("--object", default="cube")
+    parser.add_argument("--hands", default="17,18",
+                        help="17: the paper's hand (wrist adduction fixed); 18: adduction actuated")
+    parser.add_argument("--horizon", type=int, default=horizon, help="control steps per plan")
+    parser.add_argument("--knots", type=int, default=knots, help="action knots per plan")
+    parser.add_argument("--population", type=int, default=population)
+    parser.add_argument("--elites", type=int, default=elites)
+    parser.add_argument("--iterations", type=int, default=iterations)
+    parser.add_argument("--std", type=float, default=0.5, help="initial action std")
+    parser.add_argument("--min-std", type=float, default=0.05)
+    parser.add_argument("--seed", type=int, default=0)
+
+
 def hold_action(task, state: np.ndarray) -> np.ndarray:
     """The action whose joint targets are the state's joint positions (clipped)."""
     q = torch.from_numpy(state[:, task.layout.slice("joint_pos")].astype(np.float32))
@@ -91,21 +109,11 @@ def search(task, oracle, start: np.ndarray, goal: np.ndarray, args) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sim", default="mujoco", help="simulator plugin with an oracle")
-    parser.add_argument("--object", default="cube")
-    parser.add_argument("--hands", default="17,18",
-                        help="17: the paper's hand (wrist adduction fixed); 18: adduction actuated")
+    add_search_arguments(parser, horizon=60, knots=6, population=256, elites=16,
+                         iterations=6)
     parser.add_argument("--axes", default="x,y", help="world tilt axes, from x and y")
     parser.add_argument("--angles", default="0.3,0.6", help="tilt angles (rad)")
     parser.add_argument("--starts", type=int, default=4, help="resting spawns per family")
-    parser.add_argument("--horizon", type=int, default=60, help="control steps per plan")
-    parser.add_argument("--knots", type=int, default=6, help="action knots per plan")
-    parser.add_argument("--population", type=int, default=256)
-    parser.add_argument("--elites", type=int, default=16)
-    parser.add_argument("--iterations", type=int, default=6)
-    parser.add_argument("--std", type=float, default=0.5, help="initial action std")
-    parser.add_argument("--min-std", type=float, default=0.05)
-    parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     try:
