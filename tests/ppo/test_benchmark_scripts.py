@@ -403,3 +403,12 @@ def test_oracle_reach_refuses_bad_input_in_one_line():
     assert "no oracle" in _refusal("oracle_reach.py", "--sim", "gym")
     assert "--replan" in _refusal("oracle_reach.py", "--replan", "0")
     assert "--hands" in _refusal("oracle_reach.py", "--hands", "16")
+
+
+def test_oracle_fidelity_shows_the_setpoints_make_the_mujoco_oracle_exact():
+    *_, report = _run("oracle_fidelity.py", "--sims", "mujoco", "--steps", "8")
+    without, with_ = report["results"]
+    assert (without["include_setpoints"], with_["include_setpoints"]) == (False, True)
+    assert with_["max"] < 1e-3 < without["max"]
+    assert "servo_setpoint" in with_["components"]
+    assert "no oracle" in _refusal("oracle_fidelity.py", "--sims", "gym")
