@@ -39,6 +39,7 @@ from .contracts import (
     PluginFactory,
     Policy,
     SimulatorPlugin,
+    StartStateEnv,
     StepResult,
     TrainingOutcome,
     VectorEnv,
@@ -167,6 +168,16 @@ class _ForwardCurriculum:
         return self.inner.curriculum_metrics()
 
 
+class _ForwardStarts:
+    """Forwards :class:`~.contracts.StartStateEnv` to ``inner``."""
+
+    inner: Any
+
+    def set_start_states(self, states: np.ndarray, goals: np.ndarray,
+                         share: float) -> None:
+        self.inner.set_start_states(states, goals, share)
+
+
 class _ForwardWorkers:
     """Forwards :class:`~.contracts.WorkerProcesses` to ``inner``."""
 
@@ -222,7 +233,8 @@ class _ForwardParameters:
 
 #: The optional capabilities each wrapper forwards, with the mixin that forwards each.
 _FORWARDS: dict[str, tuple[tuple[type, type], ...]] = {
-    "CheckedEnv": ((CurriculumEnv, _ForwardCurriculum), (WorkerProcesses, _ForwardWorkers)),
+    "CheckedEnv": ((CurriculumEnv, _ForwardCurriculum), (StartStateEnv, _ForwardStarts),
+                   (WorkerProcesses, _ForwardWorkers)),
     "CheckedPolicy": ((TrainingOutcome, _ForwardOutcome), (Discounted, _ForwardGamma),
                       (OnDevice, _ForwardDevice), (ParameterCount, _ForwardParameters)),
     "CheckedDynamics": ((OnDevice, _ForwardDevice), (ParameterCount, _ForwardParameters)),

@@ -310,6 +310,30 @@ class CurriculumEnv(Protocol):
         ...
 
 
+@runtime_checkable
+class StartStateEnv(Protocol):
+    """Optional capability of a :class:`VectorEnv` whose copies can start training
+    episodes from given states with given goals (``train-policy``'s ``demo_starts``:
+    states a teacher passed through shortly before it reached its goal, the starts of
+    Nair et al. 2018 and the backward curriculum of Salimans and Chen 2018).
+
+    The training stage calls :meth:`set_start_states` once, before the first reset;
+    evaluation, collection and planning never do, so they start from spawns.
+    """
+
+    def set_start_states(self, states: np.ndarray, goals: np.ndarray,
+                         share: float) -> None:
+        """Start a ``share`` of later episodes, episode by episode at random, from a row
+        of ``states`` ``[N, S]`` (the task's layout, loaded as the oracle loads a row)
+        with the goal of the same row of ``goals`` ``[N, G]``; the goals after the first
+        are drawn as usual.
+
+        Raises:
+            UserError: the simulator cannot set its copies to a state.
+        """
+        ...
+
+
 class PluginFactory(abc.ABC):
     """Base of every plugin factory (the object an entry point names).
 

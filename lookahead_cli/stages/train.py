@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from .. import checks, layouts, runs, training
 from .. import config as cfgmod
@@ -25,12 +25,14 @@ from ..contracts import (
     CurriculumEnv,
     Demonstrations,
     PolicyPlugin,
+    StartStateEnv,
     Task,
     TrainingOutcome,
     VectorEnv,
 )
 from ..errors import UserError
 from ..task.curriculum import GoalCurriculumOptions
+from ..task.demo_starts import DemoStartOptions, reached_goal_rows
 from .base import Layers, StageReport, finish_run, open_run, with_plugins
 
 COMMAND = "train-policy"
@@ -84,6 +86,19 @@ class TrainPolicyConfig(CommandConfig):
         "more are reached; lookahead_cli.task.curriculum). Evaluation, collection and "
         "planning never use it: they see the task's own goals.",
     )
+    demo_starts: DemoStartOptions = Field(
+        default_factory=DemoStartOptions, description="Training episodes that start "
+        "where the --demos teacher stood shortly before it reached a goal, with that goal "
+        "(lookahead_cli.task.demo_starts). Evaluation, collection and planning start "
+        "from spawns.",
+    )
+
+    @model_validator(mode="after")
+    def _starts_need_demos(self) -> TrainPolicyConfig:
+        if self.demo_starts.share > 0 and self.demos is None:
+            raise ValueError("demo_starts.share needs --demos (the teacher's transitions "
+                             "it starts episodes from)")
+        return self
 
 
 def _resume_config(resume: Path, run_dir: Path | None) -> Path:
@@ -173,6 +188,7 @@ def train_policy(cfg: TrainPolicyConfig, run_dir: Path | None = None,
     # here, before a run directory exists
     task = resolved.factory("sim").make_task(resolved.options("sim"))
     demos = load_demonstrations(cfg, task, resolved.factory("policy"))
+    starts = load_demo_starts(cfg, task)
     # a resumed run continues from its own checkpoint: its source need not exist any more
     init_from = warm_start_source(cfg, task, resolved.factory("policy")) if resume is None \
         else None
@@ -190,7 +206,8 @@ def train_policy(cfg: TrainPolicyConfig, run_dir: Path | None = None,
             run.add_input("demos", cfg.demos)
         if init_from is not None:
             run.add_input("init_from", init_from)
-        report = _train(run, resolved, cfg, resume_from, start_step, demos, init_from)
+        report = _train(run, resolved, cfg, resume_from, start_step, demos, init_from,
+                        starts)
     except KeyboardInterrupt:
         run.write_manifest("interrupted")
         raise
@@ -232,6 +249,8 @@ def load_demonstrations(cfg: TrainPolicyConfig, task: Task,
     if cfg.demos is None:
         return None
     if not learner.learns_from_demonstrations:
+        if cfg.demo_starts.share > 0:  # the demos serve the starts alone
+            return None
         raise UserError(f"demos: policy plugin '{cfg.policy.name}' does not learn from "
                         "demonstrations")
     from ..data.reader import open_dataset
@@ -248,6 +267,34 @@ def load_demonstrations(cfg: TrainPolicyConfig, task: Task,
                           np.asarray(data["goal"], np.float32),
                           np.clip(np.asarray(data["action"], np.float32), -1.0, 1.0),
                           str(cfg.demos))
+
+
+def load_demo_starts(cfg: TrainPolicyConfig,
+                     task: Task) -> tuple[np.ndarray, np.ndarray] | None:
+    """The states and goals ``demo_starts`` starts episodes from: the rows of
+    ``cfg.demos`` within ``lookback`` steps before a goal the teacher reached (``None``:
+    ``share`` 0).
+
+    Raises:
+        UserError: the file cannot be read, its layout differs from the task's, or the
+            teacher reached no goal in it.
+    """
+    if cfg.demo_starts.share <= 0 or cfg.demos is None:
+        return None
+    from ..data.reader import open_dataset
+
+    with open_dataset(cfg.demos, "demos") as ds:
+        layouts.require_match(layouts.FullLayout.of_task(task, cfg.sim.name),
+                              layouts.FullLayout.from_attrs(ds.attrs),
+                              f"simulator '{cfg.sim.name}'", f"demos {cfg.demos}")
+        data = ds.read(0, ds.num_transitions, ("state", "goal"))
+        rows = reached_goal_rows(np.asarray(data["goal"]), ds.starts, ds.lengths,
+                                 cfg.demo_starts.lookback)
+    if not len(rows):
+        raise UserError(f"demo_starts: the teacher in {cfg.demos} reached no goal, so "
+                        "there is no state to start from")
+    return (np.asarray(data["state"][rows], np.float32),
+            np.asarray(data["goal"][rows], np.float32))
 
 
 def warm_start_source(cfg: TrainPolicyConfig, task: Task,
@@ -312,7 +359,8 @@ def _transitions_path(run: runs.RunDir, cfg: TrainPolicyConfig, start_step: int)
 
 def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
            resume_from: Path | None, start_step: int,
-           demos: Demonstrations | None, init_from: Path | None) -> dict[str, Any]:
+           demos: Demonstrations | None, init_from: Path | None,
+           starts: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
     device = runs.resolve_device(cfg.device)
     runs.set_torch_threads(cfg.torch_threads)
     runs.seed_everything(cfg.seed)
@@ -334,6 +382,11 @@ def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
         layouts.write_run_layout(run.path, layouts.FullLayout.of_task(env.task, cfg.sim.name))
         if cfg.curriculum.enabled:
             start_curriculum(env, cfg.curriculum, cfg.sim.name)
+        if starts is not None:
+            if not isinstance(env, StartStateEnv):
+                raise UserError(f"demo_starts.share: simulator '{cfg.sim.name}' cannot "
+                                "start episodes from given states")
+            env.set_start_states(*starts, cfg.demo_starts.share)
         ctx = training.make_context(run, cfg.steps, device, cfg.seed, resume_from, monitor,
                                     stop, sink, init_from)
         ctx.demonstrations = demos

@@ -117,6 +117,10 @@ class EnvBatch:
         #: states a share of episodes start from (set_restart_pool); none: spawns only
         self._restart_pool = np.zeros((0, layout.size), dtype=np.float32)
         self._restart_share = 0.0
+        #: teacher states and goals a share of episodes start from (set_start_states)
+        self._starts = np.zeros((0, layout.size), dtype=np.float32)
+        self._start_goals = np.zeros((0, 4), dtype=np.float32)
+        self._start_share = 0.0
         self._np: list[np.random.Generator] = []
         self._torch: list[torch.Generator] = []
         self.seed(0)
@@ -167,6 +171,34 @@ class EnvBatch:
             -1, self.task.layout.size)
         self._restart_share = float(share)
 
+    def set_start_states(self, states: np.ndarray, goals: np.ndarray, share: float) -> None:
+        """Start a ``share`` of later episodes from a row of ``states`` ``[N, S]`` with
+        the same row of ``goals`` ``[N, 4]`` (drawn uniformly; share 0: none)."""
+        self._starts = np.asarray(states, dtype=np.float32).reshape(-1, self.task.layout.size)
+        self._start_goals = np.asarray(goals, dtype=np.float32).reshape(-1, 4)
+        self._start_share = float(share)
+
+    def _load(self, i: int, row: np.ndarray) -> None:
+        """Set environment ``i`` to the state ``row`` (as the oracle model sets a row)."""
+        self.physics.load_state(i, row)
+        self.physics.read(i, self.state[i])
+        self.state[i, self.prev] = row[self.prev]
+        if self.command is not None:
+            self.state[i, self.command] = row[self.command]
+
+    def _start_from_teacher(self, i: int) -> bool:
+        """Start environment ``i``'s episode from a teacher's state and goal, if it draws
+        one."""
+        if self._start_share <= 0.0 or not len(self._starts):
+            return False  # no draw at all: the spawns' streams unchanged
+        rng = self._np[i]
+        if rng.random() >= self._start_share:
+            return False
+        k = int(rng.integers(len(self._starts)))
+        self._load(i, self._starts[k])
+        self.goal[i] = self._start_goals[k]
+        return True
+
     def _restart(self, i: int) -> bool:
         """Start environment ``i``'s episode from a pool state, if it draws one."""
         if self._restart_share <= 0.0:  # no draw at all: the spawns' streams unchanged
@@ -174,12 +206,7 @@ class EnvBatch:
         rng = self._np[i]
         if rng.random() >= self._restart_share or not len(self._restart_pool):
             return False
-        row = self._restart_pool[rng.integers(len(self._restart_pool))]
-        self.physics.load_state(i, row)
-        self.physics.read(i, self.state[i])
-        self.state[i, self.prev] = row[self.prev]
-        if self.command is not None:
-            self.state[i, self.command] = row[self.command]
+        self._load(i, self._restart_pool[rng.integers(len(self._restart_pool))])
         return True
 
     def reset_one(self, i: int) -> None:
@@ -188,6 +215,8 @@ class EnvBatch:
         self.ep_return[i] = 0.0
         self.ep_length[i] = 0
         self.ep_successes[i] = 0
+        if self._start_from_teacher(i):
+            return
         if self._restart(i):
             self._new_goal(i)
             return

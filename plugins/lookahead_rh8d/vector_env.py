@@ -69,6 +69,9 @@ def _worker(conn: Any, builder: PhysicsBuilder, env_ids: list[int]) -> None:
             elif cmd == "restart_pool":
                 batch.set_restart_pool(*arg)
                 conn.send(("ok", None))
+            elif cmd == "start_states":
+                batch.set_start_states(*arg)
+                conn.send(("ok", None))
             elif cmd == "render":
                 conn.send(("ok", batch.render(*arg)))
             elif cmd == "close":
@@ -266,6 +269,27 @@ class HandVectorEnv(VectorEnv):
             self.archive = StateArchive(restarts, self.task.layout, spawn_point(self.options),
                                         adduction, seed=self._seed)
             self._send_restart_pools(force=True)
+
+    def set_start_states(self, states: np.ndarray, goals: np.ndarray,
+                         share: float) -> None:
+        """Start a ``share`` of later episodes from a row of ``states`` with the same row
+        of ``goals`` (``train-policy``'s ``demo_starts``); every worker gets them all.
+
+        Raises:
+            UserError: rows of another width than this task's states and goals.
+        """
+        self._check_idle()
+        states = np.asarray(states, dtype=np.float32)
+        goals = np.asarray(goals, dtype=np.float32)
+        if (states.ndim != 2 or states.shape[1] != self.task.layout.size
+                or goals.shape != (len(states), self.task.goal_size)):
+            raise UserError(f"start states {states.shape} and goals {goals.shape} do not "
+                            f"fit this task's {self.task.layout.size}-value states and "
+                            f"{self.task.goal_size}-value goals")
+        if self._local is not None:
+            self._local.set_start_states(states, goals, share)
+        elif self._remotes:
+            self._gather("start_states", [(states, goals, share)] * len(self._remotes))
 
     def curriculum_state(self) -> dict[str, Any]:
         """The goal curriculum's progress (empty without a curriculum) and the restart

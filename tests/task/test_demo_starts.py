@@ -1,0 +1,88 @@
+"""Starts from a teacher's states before its successes (``demo_starts``): which rows
+qualify, in the core; loading them, in both hand backends; the command end to end."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lookahead_mujoco.options import MuJoCoOptions
+from lookahead_mujoco.plugin import MuJoCoSimulator
+from lookahead_pybullet.options import PyBulletOptions
+from lookahead_pybullet.plugin import PyBulletSimulator
+from pydantic import ValidationError
+from typer.testing import CliRunner
+
+from lookahead_cli.cli import app
+from lookahead_cli.contracts import StartStateEnv
+from lookahead_cli.stages.train import TrainPolicyConfig
+from lookahead_cli.task.demo_starts import reached_goal_rows
+
+runner = CliRunner()
+TEACHER = Path(__file__).parents[2] / "examples/teachers/cube-cem-mujoco/transitions.h5"
+
+
+def _goals(*runs: tuple[int, int]) -> np.ndarray:
+    """Goal rows ``[N, 4]``: ``(value, rows)`` runs one after another."""
+    return np.concatenate([np.full((n, 4), v, np.float32) for v, n in runs])
+
+
+def test_rows_lie_within_lookback_before_a_reached_goal_and_after_the_one_before():
+    # episode 0: goal 1 for rows 0-9 (reached at 9), goal 2 for rows 10-14 (reached at
+    # 14), goal 3 for rows 15-19 (never reached); episode 1: goal 4, never reached
+    goal = np.concatenate([_goals((1, 10), (2, 5), (3, 5)), _goals((4, 6))])
+    starts, lengths = np.array([0, 20]), np.array([20, 6])
+    rows = reached_goal_rows(goal, starts, lengths, lookback=3)
+    np.testing.assert_array_equal(rows, [6, 7, 8, 9, 11, 12, 13, 14])
+    wide = reached_goal_rows(goal, starts, lengths, lookback=100)
+    np.testing.assert_array_equal(wide, np.arange(15))  # never before the previous goal
+
+
+def test_a_goal_change_across_episodes_is_no_success():
+    goal = np.concatenate([_goals((1, 5)), _goals((2, 5))])
+    rows = reached_goal_rows(goal, np.array([0, 5]), np.array([5, 5]), lookback=10)
+    assert len(rows) == 0
+
+
+def test_starts_need_demos():
+    with pytest.raises(ValidationError, match="demo_starts.share needs --demos"):
+        TrainPolicyConfig(demo_starts={"share": 0.5})
+
+
+@pytest.mark.parametrize("sim, options", [(PyBulletSimulator(), PyBulletOptions),
+                                          (MuJoCoSimulator(), MuJoCoOptions)])
+def test_episodes_start_from_the_given_states_and_goals(sim, options) -> None:
+    env = sim.make_env(options(task={"max_episode_steps": 5}), 2, seed=1)
+    assert isinstance(env, StartStateEnv)
+    state, goal = env.reset()
+    hold = state[:, env.task.layout.slice("prev_action")].copy()
+    for _ in range(20):  # a state the copies reached, not a spawn
+        res = env.step(hold)
+    target, target_goal = res.state[:1].copy(), np.array([[0.0, 0.0, 0.6, 0.8]], np.float32)
+    env.set_start_states(target, target_goal, 0.99)
+    state, goal = env.reset()
+    lay = env.task.layout
+    cols = np.r_[lay.slice("joint_pos"), lay.slice("object_pos"), lay.slice("object_quat")]
+    started = np.abs(state[:, cols] - target[:, cols]).max(axis=1) < 1e-4
+    assert started.any(), np.abs(state[:, cols] - target[:, cols]).max(axis=1)
+    np.testing.assert_allclose(goal[started], np.repeat(target_goal, started.sum(), 0))
+    env.close()
+
+
+def test_train_policy_starts_from_the_shipped_teacher(tmp_path):
+    run = tmp_path / "run"
+    result = runner.invoke(app, [
+        "train-policy", "--sim", "mujoco", "--object", "cube", "--steps", "256",
+        "--num-envs", "4", "--demos", str(TEACHER), "--run-dir", str(run),
+        "--set", "sim.options.task.include_setpoints=true",
+        "--set", "sim.options.task.spawn_mode=resting",
+        "--set", "sim.options.task.include_angular_velocity=true",
+        "--set", "sim.options.task.max_episode_steps=16",
+        "--set", "policy.options.horizon_length=32", "--set", "policy.options.bc_coef=0",
+        "--set", "demo_starts.share=0.9", "--set", "demo_starts.lookback=1", "--json"])
+    assert result.exit_code == 0, result.output
+    rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+    # starts 0-1 steps before the teacher's successes: some are reached within 16 steps
+    assert max(r.get("consecutive_successes", 0) for r in rows) > 0, rows[-1]
