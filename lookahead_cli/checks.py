@@ -50,6 +50,7 @@ from .layouts import check_reserved
 
 if TYPE_CHECKING:
     from .task.curriculum import GoalCurriculumOptions
+    from .task.demo_starts import DemoStartOptions, TeacherStarts
 
 
 def check_shape(label: str, what: str, value: Any, shape: tuple[int, ...]) -> None:
@@ -173,9 +174,8 @@ class _ForwardStarts:
 
     inner: Any
 
-    def set_start_states(self, states: np.ndarray, goals: np.ndarray,
-                         share: float) -> None:
-        self.inner.set_start_states(states, goals, share)
+    def set_start_states(self, starts: TeacherStarts, options: DemoStartOptions) -> None:
+        self.inner.set_start_states(starts, options)
 
 
 class _ForwardWorkers:

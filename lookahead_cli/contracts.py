@@ -36,6 +36,7 @@ from pydantic import BaseModel
 if TYPE_CHECKING:
     from .data.reader import DatasetSplits
     from .task.curriculum import GoalCurriculumOptions
+    from .task.demo_starts import DemoStartOptions, TeacherStarts
 
 #: Version of the plugin API. A plugin declares the version it was built for in its
 #: factory's ``api_version``; the core refuses a plugin whose major version differs.
@@ -318,18 +319,23 @@ class StartStateEnv(Protocol):
     Nair et al. 2018 and the backward curriculum of Salimans and Chen 2018).
 
     The training stage calls :meth:`set_start_states` once, before the first reset;
-    evaluation, collection and planning never do, so they start from spawns.
+    evaluation, collection and planning never do, so they start from spawns. With a
+    schedule (``options.start_lookback``) the simulator keeps it
+    (:class:`~lookahead_cli.task.demo_starts.StartSchedule`) and, to log it and resume
+    it, is also a :class:`CurriculumEnv` whose ``curriculum_metrics`` and
+    ``curriculum_state`` include it.
     """
 
-    def set_start_states(self, states: np.ndarray, goals: np.ndarray,
-                         share: float) -> None:
-        """Start a ``share`` of later episodes, episode by episode at random, from a row
-        of ``states`` ``[N, S]`` (the task's layout, loaded as the oracle loads a row)
-        with the goal of the same row of ``goals`` ``[N, G]``; the goals after the first
-        are drawn as usual.
+    def set_start_states(self, starts: TeacherStarts, options: DemoStartOptions) -> None:
+        """Start a ``options.share`` of later episodes, episode by episode at random,
+        from a row of ``starts.state`` (the task's layout, loaded as the oracle loads a
+        row) with the goal of the same row, among the rows at most the schedule's
+        window of steps before their success; the goals after the first are drawn as
+        usual.
 
         Raises:
-            UserError: the simulator cannot set its copies to a state.
+            UserError: the simulator cannot set its copies to a state, or the rows do
+                not fit its task.
         """
         ...
 

@@ -32,7 +32,7 @@ from ..contracts import (
 )
 from ..errors import UserError
 from ..task.curriculum import GoalCurriculumOptions
-from ..task.demo_starts import DemoStartOptions, reached_goal_rows
+from ..task.demo_starts import DemoStartOptions, TeacherStarts, teacher_starts
 from .base import Layers, StageReport, finish_run, open_run, with_plugins
 
 COMMAND = "train-policy"
@@ -43,6 +43,10 @@ RESUMABLE_CHANGES = {"steps", "device", "torch_threads", "keep_transitions",
 #: Curriculum fields a resumed run may change (its pace, not its goal families): the
 #: curriculum continues from the checkpoint's stage and width under the new bars.
 RESUMABLE_CURRICULUM = {"promote_at", "demote_at", "window", "angle_step"}
+#: Teacher-start fields a resumed run may change (the schedule's pace).
+RESUMABLE_DEMO_STARTS = {"widen_at", "window", "lookback_step"}
+#: The config sections whose listed fields may change on resume.
+_RESUMABLE_PARTS = {"curriculum": RESUMABLE_CURRICULUM, "demo_starts": RESUMABLE_DEMO_STARTS}
 
 
 class TrainPolicyConfig(CommandConfig):
@@ -111,12 +115,14 @@ def _resume_config(resume: Path, run_dir: Path | None) -> Path:
 def _check_unchanged(saved: dict[str, Any], cfg: TrainPolicyConfig) -> None:
     new = cfg.model_dump(mode="json")
     allowed = ", ".join([*sorted(RESUMABLE_CHANGES),
-                         *(f"curriculum.{k}" for k in sorted(RESUMABLE_CURRICULUM))])
+                         *(f"{part}.{k}" for part, keys in _RESUMABLE_PARTS.items()
+                           for k in sorted(keys))])
     pairs = [(key, saved[key], value) for key, value in new.items()
-             if key not in RESUMABLE_CHANGES and key in saved and key != "curriculum"]
-    old_cur, new_cur = saved.get("curriculum") or {}, new["curriculum"]
-    pairs += [(f"curriculum.{key}", old_cur[key], value) for key, value in new_cur.items()
-              if key not in RESUMABLE_CURRICULUM and key in old_cur]
+             if key not in RESUMABLE_CHANGES and key in saved and key not in _RESUMABLE_PARTS]
+    for part, keys in _RESUMABLE_PARTS.items():
+        old_part = saved.get(part) or {}
+        pairs += [(f"{part}.{key}", old_part[key], value) for key, value in new[part].items()
+                  if key not in keys and key in old_part]
     for key, old, value in pairs:
         if old != value:
             raise UserError(f"--resume: '{key}' differs from the run's config "
@@ -269,8 +275,7 @@ def load_demonstrations(cfg: TrainPolicyConfig, task: Task,
                           str(cfg.demos))
 
 
-def load_demo_starts(cfg: TrainPolicyConfig,
-                     task: Task) -> tuple[np.ndarray, np.ndarray] | None:
+def load_demo_starts(cfg: TrainPolicyConfig, task: Task) -> TeacherStarts | None:
     """The states and goals ``demo_starts`` starts episodes from: the rows of
     ``cfg.demos`` within ``lookback`` steps before a goal the teacher reached (``None``:
     ``share`` 0).
@@ -288,13 +293,12 @@ def load_demo_starts(cfg: TrainPolicyConfig,
                               layouts.FullLayout.from_attrs(ds.attrs),
                               f"simulator '{cfg.sim.name}'", f"demos {cfg.demos}")
         data = ds.read(0, ds.num_transitions, ("state", "goal"))
-        rows = reached_goal_rows(np.asarray(data["goal"]), ds.starts, ds.lengths,
-                                 cfg.demo_starts.lookback)
-    if not len(rows):
+        starts = teacher_starts(np.asarray(data["state"]), np.asarray(data["goal"]),
+                                ds.starts, ds.lengths, cfg.demo_starts.lookback)
+    if not len(starts):
         raise UserError(f"demo_starts: the teacher in {cfg.demos} reached no goal, so "
                         "there is no state to start from")
-    return (np.asarray(data["state"][rows], np.float32),
-            np.asarray(data["goal"][rows], np.float32))
+    return starts
 
 
 def warm_start_source(cfg: TrainPolicyConfig, task: Task,
@@ -360,7 +364,7 @@ def _transitions_path(run: runs.RunDir, cfg: TrainPolicyConfig, start_step: int)
 def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
            resume_from: Path | None, start_step: int,
            demos: Demonstrations | None, init_from: Path | None,
-           starts: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
+           starts: TeacherStarts | None = None) -> dict[str, Any]:
     device = runs.resolve_device(cfg.device)
     runs.set_torch_threads(cfg.torch_threads)
     runs.seed_everything(cfg.seed)
@@ -386,7 +390,7 @@ def _train(run: runs.RunDir, resolved: Any, cfg: TrainPolicyConfig,
             if not isinstance(env, StartStateEnv):
                 raise UserError(f"demo_starts.share: simulator '{cfg.sim.name}' cannot "
                                 "start episodes from given states")
-            env.set_start_states(*starts, cfg.demo_starts.share)
+            env.set_start_states(starts, cfg.demo_starts)
         ctx = training.make_context(run, cfg.steps, device, cfg.seed, resume_from, monitor,
                                     stop, sink, init_from)
         ctx.demonstrations = demos

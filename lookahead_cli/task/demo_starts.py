@@ -5,19 +5,27 @@ A teacher's transitions (``train-policy --demos``, e.g. the ``cem`` search throu
 paper's 17-joint hand, the cube held tilted on its way to a uniform goal. With
 ``demo_starts.share`` above 0 the simulator starts that share of training episodes from
 one of the states the teacher passed through within ``lookback`` control steps before a
-goal it reached, with that goal (the starts of Nair et al. 2018; the backward
-curriculum of Salimans and Chen 2018 begins at the end of a demonstration). Later goals
-of the episode are drawn as usual. Evaluation, collection and planning start from
-spawns.
+goal it reached, with that goal (the starts of Nair et al. 2018). With ``start_lookback`` the window
+starts that near the teacher's successes and widens by ``lookback_step`` whenever at
+least ``widen_at`` of the last ``window`` teacher-started episodes reached their first
+goal, up to ``lookback`` (:class:`StartSchedule`: the backward curriculum of Salimans
+and Chen 2018, which starts at the end of a demonstration and moves the start back as
+the agent succeeds). Later goals of the episode are drawn as usual. Evaluation,
+collection and planning start from spawns.
 
-:func:`reached_goal_rows` finds the rows; the training stage hands them to a simulator
-with the :class:`~lookahead_cli.contracts.StartStateEnv` capability.
+:func:`reached_goal_rows` finds the rows; the training stage hands them, as
+:class:`TeacherStarts`, to a simulator with the
+:class:`~lookahead_cli.contracts.StartStateEnv` capability, which keeps the schedule.
 """
 
 from __future__ import annotations
 
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..config import Options
 
@@ -34,12 +42,118 @@ class DemoStartOptions(Options):
     lookback: int = Field(
         200, gt=0, description="Start states lie at most this many control steps before "
         "the step in which the teacher reached its goal (and after it reached the one "
-        "before): 200 steps are 3.3 s at the hand's 60 Hz.",
+        "before): 200 steps are 3.3 s at the hand's 60 Hz. With start_lookback, the "
+        "widest the schedule goes.",
     )
+    start_lookback: int | None = Field(
+        None, gt=0, description="A backward curriculum: start states lie at most this "
+        "many steps before a success at first, the window widening by lookback_step up "
+        "to lookback as teacher-started episodes reach their first goal (None: lookback "
+        "from the start, no schedule).",
+    )
+    lookback_step: int = Field(
+        10, gt=0, description="Steps the window widens by at each widening.",
+    )
+    widen_at: float = Field(
+        0.5, gt=0, le=1, description="Widen once at least this share of the last window "
+        "teacher-started episodes reached their first goal (a goal counts as missed when "
+        "the episode ends first).",
+    )
+    window: int = Field(
+        256, gt=0, description="Teacher-started episodes the share is computed over; it "
+        "starts again after each widening.",
+    )
+
+    @model_validator(mode="after")
+    def _start_within_lookback(self) -> DemoStartOptions:
+        if self.start_lookback is not None and self.start_lookback > self.lookback:
+            raise ValueError(f"demo_starts.start_lookback {self.start_lookback} exceeds "
+                             f"demo_starts.lookback {self.lookback}")
+        return self
+
+
+@dataclass
+class TeacherStarts:
+    """States a teacher passed through before goals it reached.
+
+    Attributes:
+        state: ``[N, S]`` float32 states (the task's layout).
+        goal: ``[N, G]`` float32 the goal the teacher then reached.
+        steps_to_goal: ``[N]`` int64 control steps from the state to that success
+            (0: the state of the step that reached it).
+    """
+
+    state: np.ndarray
+    goal: np.ndarray
+    steps_to_goal: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.state.shape[0])
+
+    def within(self, lookback: int) -> TeacherStarts:
+        """The rows at most ``lookback`` steps before their success."""
+        keep = self.steps_to_goal <= lookback
+        return TeacherStarts(self.state[keep], self.goal[keep], self.steps_to_goal[keep])
+
+
+class StartSchedule:
+    """How far before the teacher's successes episodes start (see the module's docstring).
+
+    Args:
+        options: the demo-start settings.
+    """
+
+    def __init__(self, options: DemoStartOptions) -> None:
+        self.options = options
+        self.lookback = (options.lookback if options.start_lookback is None
+                         else options.start_lookback)
+        self.widenings = 0
+        self.outcomes: deque[bool] = deque(maxlen=options.window)
+
+    def record(self, reached: int, missed: int) -> bool:
+        """Count teacher-started episodes whose first goal was reached or missed; returns
+        whether the window widened."""
+        self.outcomes.extend([True] * reached + [False] * missed)
+        o = self.options
+        if (o.start_lookback is None or self.lookback >= o.lookback
+                or len(self.outcomes) < o.window):
+            return False
+        if sum(self.outcomes) / len(self.outcomes) < o.widen_at:
+            return False
+        self.lookback = min(o.lookback, self.lookback + o.lookback_step)
+        self.widenings += 1
+        self.outcomes.clear()
+        return True
+
+    def metrics(self) -> dict[str, float]:
+        """The window (steps) and the share of teacher-started episodes that reached
+        their first goal (over the current window; NaN before any ended)."""
+        share = (sum(self.outcomes) / len(self.outcomes)) if self.outcomes else float("nan")
+        return {"demo_start_lookback": float(self.lookback), "demo_start_goal_share": share}
+
+    def state_dict(self) -> dict[str, Any]:
+        """JSON-friendly state, for checkpoints."""
+        return {"lookback": self.lookback, "widenings": self.widenings,
+                "outcomes": [bool(x) for x in self.outcomes]}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict`'s output (the window capped at ``lookback``)."""
+        self.lookback = min(int(state["lookback"]), self.options.lookback)
+        self.widenings = int(state["widenings"])
+        self.outcomes.clear()
+        self.outcomes.extend(bool(x) for x in state["outcomes"])
+
+
+def teacher_starts(state: np.ndarray, goal: np.ndarray, starts: np.ndarray,
+                   lengths: np.ndarray, lookback: int) -> TeacherStarts:
+    """The :class:`TeacherStarts` of a transition table (see :func:`reached_goal_rows`)."""
+    rows, steps = reached_goal_rows(goal, starts, lengths, lookback)
+    return TeacherStarts(np.asarray(state[rows], np.float32),
+                         np.asarray(goal[rows], np.float32), steps)
 
 
 def reached_goal_rows(goal: np.ndarray, starts: np.ndarray, lengths: np.ndarray,
-                      lookback: int) -> np.ndarray:
+                      lookback: int) -> tuple[np.ndarray, np.ndarray]:
     """Rows of a transition table from which the teacher went on to reach the goal in
     force there within ``lookback`` steps.
 
@@ -54,7 +168,8 @@ def reached_goal_rows(goal: np.ndarray, starts: np.ndarray, lengths: np.ndarray,
         lookback: the most rows before a success a row may lie.
 
     Returns:
-        ``[M]`` int64 row indices, ascending.
+        ``[M]`` int64 row indices, ascending, and ``[M]`` int64 steps from each row to
+        its success (0 for the row ``t`` itself).
     """
     rows: list[np.ndarray] = []
     for s, n in zip(np.asarray(starts, np.int64), np.asarray(lengths, np.int64)):
@@ -67,4 +182,8 @@ def reached_goal_rows(goal: np.ndarray, starts: np.ndarray, lengths: np.ndarray,
             lo = max(first, int(t) - lookback)
             rows.append(np.arange(s + lo, s + t + 1, dtype=np.int64))
             first = int(t) + 1
-    return np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
+    if not rows:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    # each run ends at its success: the steps to it count down to 0
+    steps = np.concatenate([np.arange(len(r) - 1, -1, -1, dtype=np.int64) for r in rows])
+    return np.concatenate(rows), steps

@@ -23,7 +23,7 @@ from .options import HandOptions
 
 #: Keys of the arrays :meth:`EnvBatch.step` returns.
 STEP_KEYS = ("state", "goal", "reward", "terminated", "truncated", "final_state", "success",
-             "episode_return", "episode_length", "episode_successes")
+             "episode_return", "episode_length", "episode_successes", "teacher_goal")
 
 
 class HandPhysics(Protocol):
@@ -121,6 +121,9 @@ class EnvBatch:
         self._starts = np.zeros((0, layout.size), dtype=np.float32)
         self._start_goals = np.zeros((0, 4), dtype=np.float32)
         self._start_share = 0.0
+        #: copies whose episode started from a teacher's state and has not yet reached
+        #: or missed its first goal
+        self._teacher_pending = np.zeros(k, dtype=bool)
         self._np: list[np.random.Generator] = []
         self._torch: list[torch.Generator] = []
         self.seed(0)
@@ -197,6 +200,7 @@ class EnvBatch:
         k = int(rng.integers(len(self._starts)))
         self._load(i, self._starts[k])
         self.goal[i] = self._start_goals[k]
+        self._teacher_pending[i] = True
         return True
 
     def _restart(self, i: int) -> bool:
@@ -215,6 +219,7 @@ class EnvBatch:
         self.ep_return[i] = 0.0
         self.ep_length[i] = 0
         self.ep_successes[i] = 0
+        self._teacher_pending[i] = False
         if self._start_from_teacher(i):
             return
         if self._restart(i):
@@ -272,8 +277,14 @@ class EnvBatch:
         self.ep_successes[idx] += success
         truncated = (self.ep_length[idx] >= self.max_steps) & ~terminated
         done = terminated | truncated
+        # a teacher-started episode's first goal: 1 reached, -1 missed (the episode
+        # ended first), 0 no outcome this step
+        pending = self._teacher_pending[idx]
+        teacher_goal = np.where(pending & success, 1, np.where(pending & done, -1, 0))
+        self._teacher_pending[idx] = pending & ~success & ~done
         out = {"reward": reward, "terminated": terminated, "truncated": truncated,
-               "final_state": nxt, "success": success}
+               "final_state": nxt, "success": success,
+               "teacher_goal": teacher_goal.astype(np.int8)}
         if done.any():
             nan = np.float32(np.nan)
             out["episode_return"] = np.where(done, self.ep_return[idx], nan).astype(np.float32)

@@ -26,6 +26,7 @@ import numpy as np
 from lookahead_cli.contracts import StepResult, VectorEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task.curriculum import GoalCurriculum, GoalCurriculumOptions, GoalLevel
+from lookahead_cli.task.demo_starts import DemoStartOptions, StartSchedule, TeacherStarts
 
 from .actuation import build_task, spawn_point
 from .episodes import EnvBatch, PhysicsBuilder
@@ -197,6 +198,11 @@ class HandVectorEnv(VectorEnv):
         #: held, tilted states a share of training episodes start from (curriculum.restarts)
         self.archive: StateArchive | None = None
         self._rows_since_pool = 0
+        #: a teacher's states a share of training episodes start from (demo_starts)
+        self._teacher: TeacherStarts | None = None
+        self._start_share = 0.0
+        self.start_schedule: StartSchedule | None = None
+        self._starts_changed = False
 
     # ------------------------------------------------------------------ curriculum
 
@@ -213,6 +219,10 @@ class HandVectorEnv(VectorEnv):
         copy before the next step, so levels do not depend on the number of workers.
         With restarts, offer the step's true next states to the archive (not those of
         episodes that ended in a fall)."""
+        if self.start_schedule is not None:
+            outcome = out["teacher_goal"]
+            if self.start_schedule.record(int((outcome > 0).sum()), int((outcome < 0).sum())):
+                self._starts_changed = True
         if self.curriculum is None:
             return
         success, done = out["success"], out["terminated"] | out["truncated"]
@@ -238,10 +248,24 @@ class HandVectorEnv(VectorEnv):
                                           for _ in self._remotes])
 
     def _send_goal_level(self) -> None:
-        """Send a changed level once no step is in flight (between whole steps)."""
+        """Send a changed level (and a widened window of teacher starts) once no step is
+        in flight (between whole steps)."""
         if self._level_changed and not self._in_flight:
             self._level_changed = False
             self._push_goal_level()
+        if self._starts_changed and not self._in_flight:
+            self._starts_changed = False
+            self._push_start_states()
+
+    def _push_start_states(self) -> None:
+        if self._teacher is None or self.start_schedule is None:
+            return
+        rows = self._teacher.within(self.start_schedule.lookback)
+        arg = (rows.state, rows.goal, self._start_share)
+        if self._local is not None:
+            self._local.set_start_states(*arg)
+        elif self._remotes:
+            self._gather("start_states", [arg] * len(self._remotes))
 
     def set_curriculum(self, options: GoalCurriculumOptions) -> None:
         """Draw goals by a curriculum from now on (its first level at once).
@@ -270,40 +294,42 @@ class HandVectorEnv(VectorEnv):
                                         adduction, seed=self._seed)
             self._send_restart_pools(force=True)
 
-    def set_start_states(self, states: np.ndarray, goals: np.ndarray,
-                         share: float) -> None:
-        """Start a ``share`` of later episodes from a row of ``states`` with the same row
-        of ``goals`` (``train-policy``'s ``demo_starts``); every worker gets them all.
+    def set_start_states(self, starts: TeacherStarts, options: DemoStartOptions) -> None:
+        """Start ``options.share`` of later episodes from the teacher's states within the
+        schedule's window before their successes, with their goals (``train-policy``'s
+        ``demo_starts``); every worker gets the window's rows, again at each widening.
 
         Raises:
             UserError: rows of another width than this task's states and goals.
         """
         self._check_idle()
-        states = np.asarray(states, dtype=np.float32)
-        goals = np.asarray(goals, dtype=np.float32)
+        states, goals = starts.state, starts.goal
         if (states.ndim != 2 or states.shape[1] != self.task.layout.size
                 or goals.shape != (len(states), self.task.goal_size)):
             raise UserError(f"start states {states.shape} and goals {goals.shape} do not "
                             f"fit this task's {self.task.layout.size}-value states and "
                             f"{self.task.goal_size}-value goals")
-        if self._local is not None:
-            self._local.set_start_states(states, goals, share)
-        elif self._remotes:
-            self._gather("start_states", [(states, goals, share)] * len(self._remotes))
+        self._teacher, self._start_share = starts, options.share
+        self.start_schedule = StartSchedule(options)
+        self._push_start_states()
 
     def curriculum_state(self) -> dict[str, Any]:
-        """The goal curriculum's progress (empty without a curriculum) and the restart
-        archive, for checkpoints."""
-        if self.curriculum is None:
-            return {}
-        state = self.curriculum.state_dict()
+        """The goal curriculum's progress, the restart archive and the teacher starts'
+        schedule (each where in use; ``{}`` with none), for checkpoints."""
+        state = {} if self.curriculum is None else self.curriculum.state_dict()
         if self.archive is not None:
             state["restart_archive"] = self.archive.state_dict()
+        if self.start_schedule is not None:
+            state["demo_starts"] = self.start_schedule.state_dict()
         return state
 
     def load_curriculum_state(self, state: dict[str, Any]) -> None:
-        """Continue a curriculum from :meth:`curriculum_state`'s output."""
-        if self.curriculum is None or not state:
+        """Continue a curriculum (and the teacher starts' schedule) from
+        :meth:`curriculum_state`'s output."""
+        if self.start_schedule is not None and state.get("demo_starts"):
+            self.start_schedule.load_state_dict(state["demo_starts"])
+            self._push_start_states()
+        if self.curriculum is None or not state or "stage_index" not in state:
             return
         self.curriculum.load_state_dict(state)
         self._level_changed = True
@@ -314,12 +340,13 @@ class HandVectorEnv(VectorEnv):
 
     def curriculum_metrics(self) -> dict[str, float]:
         """The curriculum's stage, widest goal distance and share of goals reached (and,
-        with restarts, the archive's size and tilt)."""
-        if self.curriculum is None:
-            return {}
-        out = self.curriculum.metrics()
+        with restarts, the archive's size and tilt; with teacher starts, their window
+        and the share of their first goals reached)."""
+        out = {} if self.curriculum is None else self.curriculum.metrics()
         if self.archive is not None:
             out.update(self.archive.metrics())
+        if self.start_schedule is not None:
+            out.update(self.start_schedule.metrics())
         return out
 
     @property

@@ -18,7 +18,12 @@ from typer.testing import CliRunner
 from lookahead_cli.cli import app
 from lookahead_cli.contracts import StartStateEnv
 from lookahead_cli.stages.train import TrainPolicyConfig
-from lookahead_cli.task.demo_starts import reached_goal_rows
+from lookahead_cli.task.demo_starts import (
+    DemoStartOptions,
+    StartSchedule,
+    TeacherStarts,
+    reached_goal_rows,
+)
 
 runner = CliRunner()
 TEACHER = Path(__file__).parents[2] / "examples/teachers/cube-cem-mujoco/transitions.h5"
@@ -34,16 +39,38 @@ def test_rows_lie_within_lookback_before_a_reached_goal_and_after_the_one_before
     # 14), goal 3 for rows 15-19 (never reached); episode 1: goal 4, never reached
     goal = np.concatenate([_goals((1, 10), (2, 5), (3, 5)), _goals((4, 6))])
     starts, lengths = np.array([0, 20]), np.array([20, 6])
-    rows = reached_goal_rows(goal, starts, lengths, lookback=3)
+    rows, steps = reached_goal_rows(goal, starts, lengths, lookback=3)
     np.testing.assert_array_equal(rows, [6, 7, 8, 9, 11, 12, 13, 14])
-    wide = reached_goal_rows(goal, starts, lengths, lookback=100)
+    np.testing.assert_array_equal(steps, [3, 2, 1, 0, 3, 2, 1, 0])
+    wide, steps = reached_goal_rows(goal, starts, lengths, lookback=100)
     np.testing.assert_array_equal(wide, np.arange(15))  # never before the previous goal
+    np.testing.assert_array_equal(steps, [*range(9, -1, -1), *range(4, -1, -1)])
 
 
 def test_a_goal_change_across_episodes_is_no_success():
     goal = np.concatenate([_goals((1, 5)), _goals((2, 5))])
-    rows = reached_goal_rows(goal, np.array([0, 5]), np.array([5, 5]), lookback=10)
-    assert len(rows) == 0
+    rows, steps = reached_goal_rows(goal, np.array([0, 5]), np.array([5, 5]), lookback=10)
+    assert len(rows) == 0 and len(steps) == 0
+
+
+def test_the_window_widens_when_enough_teacher_starts_reach_their_goal():
+    o = DemoStartOptions(share=0.5, start_lookback=5, lookback=12, lookback_step=5,
+                         widen_at=0.5, window=4)
+    schedule = StartSchedule(o)
+    assert schedule.lookback == 5
+    assert not schedule.record(reached=1, missed=2)  # window not full yet
+    assert not schedule.record(reached=0, missed=1)  # full: 1 of 4 reached
+    assert schedule.record(reached=3, missed=0)  # the last 4: 3 reached
+    assert schedule.lookback == 10 and len(schedule.outcomes) == 0
+    schedule.record(reached=4, missed=0)
+    assert schedule.lookback == 12  # capped at lookback
+    assert not schedule.record(reached=4, missed=0)
+    again = StartSchedule(o)
+    again.load_state_dict(schedule.state_dict())
+    assert again.state_dict() == schedule.state_dict()
+    assert StartSchedule(DemoStartOptions(lookback=30)).lookback == 30  # no schedule
+    with pytest.raises(ValidationError, match="exceeds demo_starts.lookback"):
+        DemoStartOptions(start_lookback=40, lookback=30)
 
 
 def test_starts_need_demos():
@@ -58,17 +85,34 @@ def test_episodes_start_from_the_given_states_and_goals(sim, options) -> None:
     assert isinstance(env, StartStateEnv)
     state, goal = env.reset()
     hold = state[:, env.task.layout.slice("prev_action")].copy()
-    for _ in range(20):  # a state the copies reached, not a spawn
+    for _ in range(20):  # states the copies reached, not spawns
         res = env.step(hold)
-    target, target_goal = res.state[:1].copy(), np.array([[0.0, 0.0, 0.6, 0.8]], np.float32)
-    env.set_start_states(target, target_goal, 0.99)
+    # two rows: one 3 steps before its success, one 30 (outside the window of 5)
+    goals = np.array([[0.0, 0.0, 0.6, 0.8], [0.0, 0.6, 0.0, 0.8]], np.float32)
+    starts = TeacherStarts(res.state.copy(), goals, np.array([3, 30]))
+    env.set_start_states(starts, DemoStartOptions(share=0.99, start_lookback=5,
+                                                  lookback=40, window=2))
     state, goal = env.reset()
     lay = env.task.layout
     cols = np.r_[lay.slice("joint_pos"), lay.slice("object_pos"), lay.slice("object_quat")]
-    started = np.abs(state[:, cols] - target[:, cols]).max(axis=1) < 1e-4
-    assert started.any(), np.abs(state[:, cols] - target[:, cols]).max(axis=1)
-    np.testing.assert_allclose(goal[started], np.repeat(target_goal, started.sum(), 0))
+    gaps = np.abs(state[:, None, cols] - starts.state[None, :, cols]).max(axis=2)
+    assert (gaps[:, 0] < 1e-4).any() and not (gaps[:, 1] < 1e-4).any(), gaps  # the window
+    started = gaps[:, 0] < 1e-4
+    np.testing.assert_allclose(goal[started], np.repeat(goals[:1], started.sum(), 0))
+    for _ in range(5):  # the time limit: the first goals missed
+        env.step(hold)
+    metrics = env.curriculum_metrics()
+    assert metrics["demo_start_lookback"] == 5 and metrics["demo_start_goal_share"] == 0.0
+    saved = env.curriculum_state()["demo_starts"]
+    assert saved["outcomes"] == [False] * int(started.sum())
     env.close()
+    again = sim.make_env(options(task={"max_episode_steps": 5}), 2, seed=1)
+    again.set_start_states(starts, DemoStartOptions(share=0.99, start_lookback=5,
+                                                    lookback=40, window=2))
+    again.load_curriculum_state({"demo_starts": {**saved, "lookback": 35}})
+    state, _goal = again.reset()  # the window of 35 holds both rows now
+    assert again.curriculum_metrics()["demo_start_lookback"] == 35
+    again.close()
 
 
 def test_train_policy_starts_from_the_shipped_teacher(tmp_path):
@@ -81,8 +125,14 @@ def test_train_policy_starts_from_the_shipped_teacher(tmp_path):
         "--set", "sim.options.task.include_angular_velocity=true",
         "--set", "sim.options.task.max_episode_steps=16",
         "--set", "policy.options.horizon_length=32", "--set", "policy.options.bc_coef=0",
-        "--set", "demo_starts.share=0.9", "--set", "demo_starts.lookback=1", "--json"])
+        "--set", "demo_starts.share=0.9", "--set", "demo_starts.lookback=4",
+        "--set", "demo_starts.start_lookback=1", "--set", "demo_starts.lookback_step=3",
+        "--set", "demo_starts.window=4", "--set", "demo_starts.widen_at=0.25", "--json"])
     assert result.exit_code == 0, result.output
     rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
-    # starts 0-1 steps before the teacher's successes: some are reached within 16 steps
+    # starts 0-1 steps before the teacher's successes: some are reached within 16 steps,
+    # and the window widens
     assert max(r.get("consecutive_successes", 0) for r in rows) > 0, rows[-1]
+    assert max(r.get("demo_start_lookback", 0) for r in rows) == 4, rows[-1]
+    trainer = json.loads((run / "checkpoints/last/trainer.json").read_text())
+    assert trainer["curriculum"]["demo_starts"]["lookback"] == 4
