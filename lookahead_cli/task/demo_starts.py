@@ -45,6 +45,13 @@ class DemoStartOptions(Options):
         "before): 200 steps are 3.3 s at the hand's 60 Hz. With start_lookback, the "
         "widest the schedule goes.",
     )
+    episode_steps: int | None = Field(
+        None, gt=0, description="A teacher-started episode ends (truncated, as at the "
+        "time limit) this many control steps later than the teacher reached its goal "
+        "from there (at most the task's max_episode_steps), so that more of the "
+        "training samples practise the teacher's last steps before its goals (None: "
+        "max_episode_steps, like any episode).",
+    )
     start_lookback: int | None = Field(
         None, gt=0, description="A backward curriculum: start states lie at most this "
         "many steps before a success at first, the window widening by lookback_step up "

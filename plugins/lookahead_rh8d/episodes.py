@@ -113,6 +113,10 @@ class EnvBatch:
         self.pos_local = np.asarray(physics.pos_local)
         self.spawn = physics.spawn
         self.max_steps = options.task.max_episode_steps
+        #: each copy's time limit for its episode (shorter for a teacher start with
+        #: demo_starts.episode_steps)
+        self._limit = np.full(k, self.max_steps, dtype=np.int64)
+        self._start_limits = np.zeros(0, dtype=np.int64)
         self._all = np.arange(k)
         #: states a share of episodes start from (set_restart_pool); none: spawns only
         self._restart_pool = np.zeros((0, layout.size), dtype=np.float32)
@@ -174,12 +178,18 @@ class EnvBatch:
             -1, self.task.layout.size)
         self._restart_share = float(share)
 
-    def set_start_states(self, states: np.ndarray, goals: np.ndarray, share: float) -> None:
+    def set_start_states(self, states: np.ndarray, goals: np.ndarray, share: float,
+                         limits: np.ndarray | None = None) -> None:
         """Start a ``share`` of later episodes from a row of ``states`` ``[N, S]`` with
-        the same row of ``goals`` ``[N, 4]`` (drawn uniformly; share 0: none)."""
+        the same row of ``goals`` ``[N, 4]`` (drawn uniformly; share 0: none), the
+        episode from row ``k`` lasting at most ``limits[k]`` steps (None, and at most:
+        the task's time limit)."""
         self._starts = np.asarray(states, dtype=np.float32).reshape(-1, self.task.layout.size)
         self._start_goals = np.asarray(goals, dtype=np.float32).reshape(-1, 4)
         self._start_share = float(share)
+        self._start_limits = np.minimum(
+            self.max_steps, np.full(len(self._starts), self.max_steps) if limits is None
+            else np.asarray(limits, dtype=np.int64))
 
     def _load(self, i: int, row: np.ndarray) -> None:
         """Set environment ``i`` to the state ``row`` (as the oracle model sets a row)."""
@@ -201,6 +211,7 @@ class EnvBatch:
         self._load(i, self._starts[k])
         self.goal[i] = self._start_goals[k]
         self._teacher_pending[i] = True
+        self._limit[i] = self._start_limits[k]
         return True
 
     def _restart(self, i: int) -> bool:
@@ -220,6 +231,7 @@ class EnvBatch:
         self.ep_length[i] = 0
         self.ep_successes[i] = 0
         self._teacher_pending[i] = False
+        self._limit[i] = self.max_steps
         if self._start_from_teacher(i):
             return
         if self._restart(i):
@@ -275,7 +287,7 @@ class EnvBatch:
         self.ep_return[idx] += reward
         self.ep_length[idx] += 1
         self.ep_successes[idx] += success
-        truncated = (self.ep_length[idx] >= self.max_steps) & ~terminated
+        truncated = (self.ep_length[idx] >= self._limit[idx]) & ~terminated
         done = terminated | truncated
         # a teacher-started episode's first goal: 1 reached, -1 missed (the episode
         # ended first), 0 no outcome this step

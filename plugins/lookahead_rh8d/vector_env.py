@@ -201,6 +201,7 @@ class HandVectorEnv(VectorEnv):
         #: a teacher's states a share of training episodes start from (demo_starts)
         self._teacher: TeacherStarts | None = None
         self._start_share = 0.0
+        self._start_steps: int | None = None
         self.start_schedule: StartSchedule | None = None
         self._starts_changed = False
 
@@ -261,7 +262,8 @@ class HandVectorEnv(VectorEnv):
         if self._teacher is None or self.start_schedule is None:
             return
         rows = self._teacher.within(self.start_schedule.lookback)
-        arg = (rows.state, rows.goal, self._start_share)
+        limits = None if self._start_steps is None else rows.steps_to_goal + self._start_steps
+        arg = (rows.state, rows.goal, self._start_share, limits)
         if self._local is not None:
             self._local.set_start_states(*arg)
         elif self._remotes:
@@ -310,6 +312,7 @@ class HandVectorEnv(VectorEnv):
                             f"fit this task's {self.task.layout.size}-value states and "
                             f"{self.task.goal_size}-value goals")
         self._teacher, self._start_share = starts, options.share
+        self._start_steps = options.episode_steps
         self.start_schedule = StartSchedule(options)
         self._push_start_states()
 

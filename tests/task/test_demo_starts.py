@@ -81,7 +81,7 @@ def test_starts_need_demos():
 @pytest.mark.parametrize("sim, options", [(PyBulletSimulator(), PyBulletOptions),
                                           (MuJoCoSimulator(), MuJoCoOptions)])
 def test_episodes_start_from_the_given_states_and_goals(sim, options) -> None:
-    env = sim.make_env(options(task={"max_episode_steps": 5}), 2, seed=1)
+    env = sim.make_env(options(task={"max_episode_steps": 8}), 2, seed=1)
     assert isinstance(env, StartStateEnv)
     state, goal = env.reset()
     hold = state[:, env.task.layout.slice("prev_action")].copy()
@@ -91,7 +91,7 @@ def test_episodes_start_from_the_given_states_and_goals(sim, options) -> None:
     goals = np.array([[0.0, 0.0, 0.6, 0.8], [0.0, 0.6, 0.0, 0.8]], np.float32)
     starts = TeacherStarts(res.state.copy(), goals, np.array([3, 30]))
     env.set_start_states(starts, DemoStartOptions(share=0.99, start_lookback=5,
-                                                  lookback=40, window=2))
+                                                  lookback=40, window=2, episode_steps=2))
     state, goal = env.reset()
     lay = env.task.layout
     cols = np.r_[lay.slice("joint_pos"), lay.slice("object_pos"), lay.slice("object_quat")]
@@ -99,8 +99,11 @@ def test_episodes_start_from_the_given_states_and_goals(sim, options) -> None:
     assert (gaps[:, 0] < 1e-4).any() and not (gaps[:, 1] < 1e-4).any(), gaps  # the window
     started = gaps[:, 0] < 1e-4
     np.testing.assert_allclose(goal[started], np.repeat(goals[:1], started.sum(), 0))
-    for _ in range(5):  # the time limit: the first goals missed
-        env.step(hold)
+    ends = np.array([env.step(hold).truncated.copy() for _ in range(5)])
+    # a teacher start lasts its 3 steps to the goal and episode_steps (2) more, a spawn
+    # the task's 8; its first goal missed
+    np.testing.assert_array_equal(ends[4], started)
+    assert not ends[:4].any()
     metrics = env.curriculum_metrics()
     assert metrics["demo_start_lookback"] == 5 and metrics["demo_start_goal_share"] == 0.0
     saved = env.curriculum_state()["demo_starts"]
