@@ -35,10 +35,11 @@ from ..config import (
     load_choice,
 )
 from ..console import err_console
-from ..contracts import CurriculumEnv
+from ..contracts import CurriculumEnv, StartStateEnv
 from ..errors import UserError
 from ..evaluation import EpisodeResult, PolicyController, evaluate, summarize
 from ..task.curriculum import GoalCurriculumOptions
+from ..task.demo_starts import DemoStartOptions, TeacherStarts, teacher_starts
 from .base import Layers, StageReport, finish_run, open_run
 
 COMMAND = "benchmark-learn"
@@ -63,6 +64,9 @@ class LearnBenchConfig(CommandConfig):
                                "many samples (compares recipes at equal budgets).")
     curriculum_goals: bool = Field(True, description="Also evaluate a curriculum run on "
                                    "its curriculum's goals at each checkpoint.")
+    teacher_starts: bool = Field(True, description="Also evaluate a run trained with "
+                                 "demo_starts from its teacher's states, every episode, "
+                                 "within the window its schedule had at each checkpoint.")
     torch_threads: int | None = Field(1, gt=0, description="torch intra-op threads (None: "
                                       "torch's default).")
 
@@ -115,12 +119,34 @@ class _RunEval:
         _entry, self.sim_factory, self.sim_options = load_choice(self.sim, "sim")
         self.curriculum: dict[str, Any] = saved.get("curriculum") or {}
         self.uses_curriculum = bool(self.curriculum.get("enabled"))
+        starts = saved.get("demo_starts") or {}
+        self.demo_starts = (DemoStartOptions.model_validate(starts)
+                            if starts.get("share", 0) > 0 and saved.get("demos") else None)
+        self.demos = Path(saved["demos"]) if self.demo_starts is not None else None
+        self._teacher: TeacherStarts | None = None
         settings = {"episodes": cfg.episodes, "num_envs": cfg.num_envs, "seed": cfg.seed,
                     "sim": self.sim.model_dump(mode="json")}
         self.key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:10]
 
     def cached(self, name: str) -> Path:
         return self.path / "learn" / f"{name}-{self.key}.json"
+
+    def teacher(self) -> TeacherStarts:
+        """The teacher's states the run started episodes from (read once).
+
+        Raises:
+            UserError: the run's --demos file is unreadable or gone.
+        """
+        if self.demo_starts is None or self.demos is None:
+            raise UserError(f"{self.path} was not trained with demo_starts")
+        if self._teacher is None:
+            from ..data.reader import open_dataset
+
+            with open_dataset(self.demos, "the run's demos") as ds:
+                data = ds.read(0, ds.num_transitions, ("state", "goal"))
+                self._teacher = teacher_starts(data["state"], data["goal"], ds.starts,
+                                               ds.lengths, self.demo_starts.lookback)
+        return self._teacher
 
 
 def _load_policy(run: _RunEval, directory: Path, device: torch.device) -> Any:
@@ -164,7 +190,29 @@ def _evaluate_checkpoint(run: _RunEval, step: int, directory: Path, cfg: LearnBe
                                  "stage_name": _frozen(run.curriculum).stages[
                                      int(level["curriculum_stage"])],
                                  "max_angle": level["curriculum_max_angle"]}
+    if cfg.teacher_starts and run.demo_starts is not None:
+        row["teacher"] = _evaluate_from_teacher(run, ctrl, state, cfg, device)
     return row
+
+
+def _evaluate_from_teacher(run: _RunEval, ctrl: PolicyController, state: dict[str, Any],
+                           cfg: LearnBenchConfig, device: torch.device) -> dict[str, Any]:
+    """Every episode from the run's teacher starts, within the window its schedule had at
+    the checkpoint (frozen), each as long as in training."""
+    teacher = run.teacher()
+    frozen = DemoStartOptions.model_validate(
+        {**(run.demo_starts.model_dump() if run.demo_starts else {}),
+         "share": 1.0, "window": _FROZEN_WINDOW})
+    with checks.make_env(run.sim_factory, run.sim_options, cfg.num_envs, cfg.seed) as env:
+        if not isinstance(env, StartStateEnv) or not isinstance(env, CurriculumEnv):
+            raise UserError(f"{run.path} was trained with demo_starts that simulator "
+                            f"'{run.sim.name}' cannot evaluate")
+        env.set_start_states(teacher, frozen)
+        if state.get("demo_starts"):
+            env.load_curriculum_state({"demo_starts": state["demo_starts"]})
+        lookback = env.curriculum_metrics()["demo_start_lookback"]
+        stats = evaluate(env, ctrl, cfg.episodes, cfg.seed, device)
+    return {**_summary(stats, int(env.max_episode_steps)), "lookback": lookback}
 
 
 def learn_benchmark(layers: Layers, run_dir: Path | None = None) -> StageReport:
@@ -244,33 +292,39 @@ def _markdown(rows: list[dict[str, Any]], cfg: LearnBenchConfig) -> str:
         "",
         f"Deterministic policy, {cfg.episodes} episodes per checkpoint (same starts), "
         f"seed {cfg.seed}. *task*: the run's task and goals; *curriculum*: the "
-        "curriculum's goals at that checkpoint (frozen).",
+        "curriculum's goals at that checkpoint (frozen); *teacher*: every episode from "
+        "the run's demo_starts within the window (steps before the teacher's success) "
+        "its schedule had at that checkpoint.",
         "",
         "| run | samples | task goals/ep | 95% CI | falls | curriculum stage | widest (rad) "
-        "| curriculum goals/ep |",
-        "|---|---|---|---|---|---|---|---|",
+        "| curriculum goals/ep | teacher window | teacher goals/ep |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        t, c = r["task"], r.get("curriculum")
+        t, c, d = r["task"], r.get("curriculum"), r.get("teacher")
         lo, hi = t["goals_ci95"]
         lines.append(
             f"| {Path(r['run']).name} | {r['step']:,} | {_fmt(t['goals_per_episode'])} | "
             f"[{_fmt(lo)}, {_fmt(hi)}] | {_fmt(t['fall_rate'])} | "
             f"{c['stage_name'] if c else '-'} | {_fmt(c['max_angle']) if c else '-'} | "
-            f"{_fmt(c['goals_per_episode']) if c else '-'} |")
+            f"{_fmt(c['goals_per_episode']) if c else '-'} | "
+            f"{_fmt(d['lookback'], '.0f') if d else '-'} | "
+            f"{_fmt(d['goals_per_episode']) if d else '-'} |")
     return "\n".join(lines)
 
 
 def _csv(rows: list[dict[str, Any]]) -> str:
     head = ("run,checkpoint,step,task_goals_per_episode,task_episode_length,task_fall_rate,"
-            "curriculum_stage,curriculum_max_angle,curriculum_goals_per_episode")
+            "curriculum_stage,curriculum_max_angle,curriculum_goals_per_episode,"
+            "teacher_lookback,teacher_goals_per_episode")
     out = [head]
     for r in rows:
-        t, c = r["task"], r.get("curriculum") or {}
+        t, c, d = r["task"], r.get("curriculum") or {}, r.get("teacher") or {}
         out.append(",".join(str(v) for v in (
             r["run"], r["checkpoint"], r["step"], t["goals_per_episode"], t["episode_length"],
             t["fall_rate"], c.get("stage_name", ""), c.get("max_angle", ""),
-            c.get("goals_per_episode", ""))))
+            c.get("goals_per_episode", ""), d.get("lookback", ""),
+            d.get("goals_per_episode", ""))))
     return "\n".join(out) + "\n"
 
 
@@ -292,6 +346,11 @@ def _plot(rows: list[dict[str, Any]], path: Path) -> Path | None:
             ax.plot([r["step"] for r in cur],
                     [r["curriculum"]["goals_per_episode"] for r in cur], color=color, lw=1,
                     ls="--", label=f"{Path(name).name}: curriculum goals")
+        taught = [r for r in mine if r.get("teacher")]
+        if taught:
+            ax.plot([r["step"] for r in taught],
+                    [r["teacher"]["goals_per_episode"] for r in taught], color=color, lw=1,
+                    ls=":", label=f"{Path(name).name}: from the teacher's states")
     ax.set_xlabel("training samples")
     ax.set_ylabel("goals per episode (deterministic)")
     ax.grid(alpha=0.3)

@@ -34,7 +34,7 @@ class DemoStartOptions(Options):
     """Training episodes started from a teacher's states before its successes."""
 
     share: float = Field(
-        0.0, ge=0, lt=1, description="Share of training episodes that start from a state "
+        0.0, ge=0, le=1, description="Share of training episodes that start from a state "
         "of --demos shortly before the teacher reached a goal, with that goal, episode "
         "by episode at random (0: off). Needs --demos and a simulator that can set its "
         "copies to a state.",

@@ -130,7 +130,8 @@ def test_train_policy_starts_from_the_shipped_teacher(tmp_path):
         "--set", "policy.options.horizon_length=32", "--set", "policy.options.bc_coef=0",
         "--set", "demo_starts.share=0.9", "--set", "demo_starts.lookback=4",
         "--set", "demo_starts.start_lookback=1", "--set", "demo_starts.lookback_step=3",
-        "--set", "demo_starts.window=4", "--set", "demo_starts.widen_at=0.25", "--json"])
+        "--set", "demo_starts.window=4", "--set", "demo_starts.widen_at=0.25",
+        "--set", "policy.options.save_every=1", "--json"])
     assert result.exit_code == 0, result.output
     rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
     # starts 0-1 steps before the teacher's successes: some are reached within 16 steps,
@@ -139,3 +140,14 @@ def test_train_policy_starts_from_the_shipped_teacher(tmp_path):
     assert max(r.get("demo_start_lookback", 0) for r in rows) == 4, rows[-1]
     trainer = json.loads((run / "checkpoints/last/trainer.json").read_text())
     assert trainer["curriculum"]["demo_starts"]["lookback"] == 4
+    # benchmark learn evaluates each checkpoint from the teacher's states too, within
+    # the window its schedule had there
+    bench = runner.invoke(app, ["benchmark", "learn", str(run), "--episodes", "4",
+                                "--num-envs", "4", "--run-dir", str(tmp_path / "b"), "--json"])
+    assert bench.exit_code == 0, bench.output
+    rows = json.loads(bench.stdout)["rows"]
+    saved = [json.loads((run / "checkpoints" / r["checkpoint"] / "trainer.json").read_text())
+             ["curriculum"]["demo_starts"]["lookback"] for r in rows]
+    assert [r["teacher"]["lookback"] for r in rows] == saved, rows
+    assert all(0 <= r["teacher"]["goals_per_episode"] for r in rows)
+    assert "teacher window" in (tmp_path / "b" / "report.md").read_text()
