@@ -151,3 +151,20 @@ def test_train_policy_starts_from_the_shipped_teacher(tmp_path):
     assert [r["teacher"]["lookback"] for r in rows] == saved, rows
     assert all(0 <= r["teacher"]["goals_per_episode"] for r in rows)
     assert "teacher window" in (tmp_path / "b" / "report.md").read_text()
+
+
+def test_the_finish_benchmark_plays_hold_from_the_teachers_states(capsys):
+    import importlib.util
+
+    script = Path(__file__).parents[2] / "examples/benchmarks/teacher_finish.py"
+    spec = importlib.util.spec_from_file_location("teacher_finish", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--demos", str(TEACHER), "--windows", "1,4", "--episodes", "4",
+                        "--num-envs", "4", "--slack", "2"]) == 0
+    report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    one, four = report["rows"]
+    # every success has rows 0 and 1 step before it; a window of 4 holds more
+    assert one["starts"] >= 80 and four["starts"] > one["starts"]
+    # a step or two before the teacher reached the goal, holding reaches it almost surely
+    assert one["hold"]["goals_per_episode"] >= 0.75, one
