@@ -6,7 +6,8 @@ For each window ``W`` in ``--windows``, ``--episodes`` episodes start from state
 teacher file at most ``W`` control steps before one of its successes (every episode; the
 simulator and its options are the file's) and last the teacher's remaining steps plus
 ``--slack``. Two controllers are played on the same starts: *hold* repeats the previous
-action (absolute targets: the teacher's last target; relative ones: no change), and,
+action (absolute targets: the teacher's last target, held; relative ones: its last step
+again, the targets moving on at the same rate), and,
 with ``--policy-run``, that run's deterministic policy. Prints goals per episode (at
 these lengths about the share of first goals reached) and falls per controller, and one
 JSON object.
