@@ -59,8 +59,10 @@ def finish_rates(demos: Path, windows: list[int], episodes: int, slack: int,
     controllers: list[Controller] = [Hold(task.layout.slice("prev_action"))]
     if policy_run is not None:
         choice = PolicyChoice.model_validate(read_run_config(policy_run)["policy"])
-        policy = registry.load("policy", choice.name).load(policy_run / "policy",
-                                                            torch.device("cpu"))
+        weights = policy_run / "policy"  # a finished run; a running one: its last checkpoint
+        if not weights.is_dir():
+            weights = policy_run / "checkpoints" / "last"
+        policy = registry.load("policy", choice.name).load(weights, torch.device("cpu"))
         controllers.append(PolicyController(task, policy, True, policy_run.name))
     rows = []
     for w in windows:
@@ -83,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--demos", type=Path, required=True, help="the teacher's file")
     parser.add_argument("--policy-run", type=Path, default=None,
-                        help="a train-policy run of the file's layout to play as well")
+                        help="a train-policy run of the file's layout to play as well "
+                        "(its policy/, else its last checkpoint)")
     parser.add_argument("--windows", default="5,10,20,40",
                         help="steps before the teacher's success, comma-separated")
     parser.add_argument("--episodes", type=int, default=64)

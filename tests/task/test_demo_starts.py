@@ -168,3 +168,45 @@ def test_the_finish_benchmark_plays_hold_from_the_teachers_states(capsys):
     assert one["starts"] >= 80 and four["starts"] > one["starts"]
     # a step or two before the teacher reached the goal, holding reaches it almost surely
     assert one["hold"]["goals_per_episode"] >= 0.75, one
+
+
+def test_the_teacher_converts_to_relative_actions(tmp_path):
+    import importlib.util
+
+    from lookahead_cli import layouts
+    from lookahead_cli.data.reader import open_dataset
+
+    script = Path(__file__).parents[2] / "examples/teachers/to_relative.py"
+    spec = importlib.util.spec_from_file_location("to_relative", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "relative.h5"
+    summary = module.to_relative(TEACHER, out, 0.05)
+    with open_dataset(TEACHER) as ds:
+        before = ds.read(0, 200, ("state", "action"))
+        options = MuJoCoOptions.model_validate(ds.attrs["sim_options"])
+    student = options.model_copy(update={"task": options.task.model_copy(
+        update={"action_mode": "relative", "relative_step": 0.05})})
+    task = MuJoCoSimulator().make_task(student)
+    with open_dataset(out) as ds:
+        layouts.require_match(layouts.FullLayout.of_task(task, "mujoco"),
+                              layouts.FullLayout.from_attrs(ds.attrs), "student", "file")
+        after = ds.read(0, 200, ("state", "action"))
+        starts = ds.starts
+    lay = task.layout
+    old_prev = before["state"][:, :lay.slice("prev_action").stop]
+    command = after["state"][:, lay.slice("command")]
+    np.testing.assert_array_equal(command, before["state"][:, lay.slice("prev_action")])
+    np.testing.assert_array_equal(after["state"][:, :lay.slice("prev_action").start],
+                                  old_prev[:, :lay.slice("prev_action").start])
+    # where no step was clipped, the command plus the step is the teacher's target
+    target = np.clip(command + 0.05 * after["action"], -1, 1)
+    exact = np.abs(after["action"]).max(axis=1) < 1.0
+    np.testing.assert_allclose(target[exact], np.clip(before["action"], -1, 1)[exact],
+                               atol=1e-5)
+    assert exact.mean() > 0.3 and summary["state_size"] == lay.size
+    # prev_action is the previous row's step, 0 where an episode starts
+    prev = after["state"][:, lay.slice("prev_action")]
+    assert starts[0] == 0 and (starts[1:] > 2).all()
+    np.testing.assert_array_equal(prev[1:3], after["action"][0:2])
+    assert not prev[0].any()
