@@ -1,6 +1,6 @@
 seed: 0
 device: auto
-dataset: EU4-col/transitions.h5
+dataset: /work/runs/s25/EU5-col/transitions.h5
 dynamics:
   name: modular
   options:

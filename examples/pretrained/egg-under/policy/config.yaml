@@ -43,6 +43,7 @@ sim:
       relative_step: 0.05
       target_moving_average: 1.0
       include_angular_velocity: true
+      include_setpoints: false
       max_episode_steps: 600
     wrist: fixed
     solver_iterations: 20
@@ -105,7 +106,7 @@ policy:
     save_best_after: 20
     keep_checkpoints: 1000
 num_envs: 256
-steps: 3276800
+steps: 5373952
 keep_transitions: false
 max_transitions: null
 torch_threads: 1
@@ -141,3 +142,11 @@ curriculum:
     add_per_step: 4
     pool: 64
     refresh_every: 64
+demo_starts:
+  share: 0.0
+  lookback: 200
+  episode_steps: null
+  start_lookback: null
+  lookback_step: 10
+  widen_at: 0.5
+  window: 256
