@@ -162,5 +162,5 @@ demo_starts:
   episode_steps: 10
   start_lookback: 20
   lookback_step: 10
-  widen_at: 0.5
+  widen_at: 0.3
   window: 512
