@@ -30,7 +30,7 @@ from lookahead_cli.artifacts import read_run_config
 from lookahead_cli.config import PolicyChoice, SimulatorChoice, load_choice
 from lookahead_cli.data.reader import open_dataset
 from lookahead_cli.evaluation import Controller, PolicyController, evaluate, summarize
-from lookahead_cli.task.demo_starts import DemoStartOptions, teacher_starts
+from lookahead_cli.task.demo_starts import DemoStartOptions, read_teacher_starts
 
 
 class Hold(Controller):
@@ -50,9 +50,7 @@ def finish_rates(demos: Path, windows: list[int], episodes: int, slack: int,
     """One row per window: goals per episode and falls of each controller."""
     with open_dataset(demos, "--demos") as ds:
         attrs = ds.attrs
-        data = ds.read(0, ds.num_transitions, ("state", "goal"))
-        starts = teacher_starts(data["state"], data["goal"], ds.starts, ds.lengths,
-                                max(windows))
+    starts = read_teacher_starts(demos, max(windows), "--demos")
     sim = SimulatorChoice(name=attrs["simulator"], options=attrs["sim_options"])
     _entry, factory, options = load_choice(sim, "sim")
     task = factory.make_task(options)

@@ -39,7 +39,7 @@ from ..contracts import CurriculumEnv, StartStateEnv
 from ..errors import UserError
 from ..evaluation import EpisodeResult, PolicyController, evaluate, summarize
 from ..task.curriculum import GoalCurriculumOptions
-from ..task.demo_starts import DemoStartOptions, TeacherStarts, teacher_starts
+from ..task.demo_starts import DemoStartOptions, TeacherStarts, read_teacher_starts
 from .base import Layers, StageReport, finish_run, open_run
 
 COMMAND = "benchmark-learn"
@@ -140,12 +140,8 @@ class _RunEval:
         if self.demo_starts is None or self.demos is None:
             raise UserError(f"{self.path} was not trained with demo_starts")
         if self._teacher is None:
-            from ..data.reader import open_dataset
-
-            with open_dataset(self.demos, "the run's demos") as ds:
-                data = ds.read(0, ds.num_transitions, ("state", "goal"))
-                self._teacher = teacher_starts(data["state"], data["goal"], ds.starts,
-                                               ds.lengths, self.demo_starts.lookback)
+            self._teacher = read_teacher_starts(self.demos, self.demo_starts.lookback,
+                                                "the run's demos")
         return self._teacher
 
 

@@ -32,7 +32,7 @@ from ..contracts import (
 )
 from ..errors import UserError
 from ..task.curriculum import GoalCurriculumOptions
-from ..task.demo_starts import DemoStartOptions, TeacherStarts, teacher_starts
+from ..task.demo_starts import DemoStartOptions, TeacherStarts, read_teacher_starts
 from .base import Layers, StageReport, finish_run, open_run, with_plugins
 
 COMMAND = "train-policy"
@@ -292,9 +292,7 @@ def load_demo_starts(cfg: TrainPolicyConfig, task: Task) -> TeacherStarts | None
         layouts.require_match(layouts.FullLayout.of_task(task, cfg.sim.name),
                               layouts.FullLayout.from_attrs(ds.attrs),
                               f"simulator '{cfg.sim.name}'", f"demos {cfg.demos}")
-        data = ds.read(0, ds.num_transitions, ("state", "goal"))
-        starts = teacher_starts(np.asarray(data["state"]), np.asarray(data["goal"]),
-                                ds.starts, ds.lengths, cfg.demo_starts.lookback)
+    starts = read_teacher_starts(cfg.demos, cfg.demo_starts.lookback)
     if not len(starts):
         raise UserError(f"demo_starts: the teacher in {cfg.demos} reached no goal, so "
                         "there is no state to start from")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -149,6 +150,21 @@ class StartSchedule:
         self.widenings = int(state["widenings"])
         self.outcomes.clear()
         self.outcomes.extend(bool(x) for x in state["outcomes"])
+
+
+def read_teacher_starts(path: Path, lookback: int, role: str = "demos") -> TeacherStarts:
+    """The :class:`TeacherStarts` of a transition file (all its rows; ``role`` names
+    the file in errors).
+
+    Raises:
+        UserError: the file is missing or unreadable.
+    """
+    from ..data.reader import open_dataset
+
+    with open_dataset(path, role) as ds:
+        data = ds.read(0, ds.num_transitions, ("state", "goal"))
+        return teacher_starts(np.asarray(data["state"]), np.asarray(data["goal"]),
+                              ds.starts, ds.lengths, lookback)
 
 
 def teacher_starts(state: np.ndarray, goal: np.ndarray, starts: np.ndarray,
