@@ -123,7 +123,7 @@ class EnvBatch:
         self._restart_share = 0.0
         #: teacher states and goals a share of episodes start from (set_start_states)
         self._starts = np.zeros((0, layout.size), dtype=np.float32)
-        self._start_goals = np.zeros((0, 4), dtype=np.float32)
+        self._start_goals = np.zeros((0, self.task.goal_size), dtype=np.float32)
         self._start_share = 0.0
         #: copies whose episode started from a teacher's state and has not yet reached
         #: or missed its first goal
@@ -181,11 +181,12 @@ class EnvBatch:
     def set_start_states(self, states: np.ndarray, goals: np.ndarray, share: float,
                          limits: np.ndarray | None = None) -> None:
         """Start a ``share`` of later episodes from a row of ``states`` ``[N, S]`` with
-        the same row of ``goals`` ``[N, 4]`` (drawn uniformly; share 0: none), the
+        the same row of ``goals`` ``[N, G]`` (drawn uniformly; share 0: none), the
         episode from row ``k`` lasting at most ``limits[k]`` steps (None, and at most:
         the task's time limit)."""
         self._starts = np.asarray(states, dtype=np.float32).reshape(-1, self.task.layout.size)
-        self._start_goals = np.asarray(goals, dtype=np.float32).reshape(-1, 4)
+        self._start_goals = np.asarray(goals, dtype=np.float32).reshape(
+            -1, self.task.goal_size)
         self._start_share = float(share)
         self._start_limits = np.minimum(
             self.max_steps, np.full(len(self._starts), self.max_steps) if limits is None

@@ -210,3 +210,24 @@ def test_the_teacher_converts_to_relative_actions(tmp_path):
     assert starts[0] == 0 and (starts[1:] > 2).all()
     np.testing.assert_array_equal(prev[1:3], after["action"][0:2])
     assert not prev[0].any()
+
+
+def test_demo_starts_are_refused_in_one_line_before_a_run_directory(tmp_path):
+    from tests.ppo.test_demos import GYM, _collect
+
+    demos = tmp_path / "demos.h5"  # a gym teacher: no goals, so none reached
+    _collect("gym", demos, tmp_path, "--set", "sim.options.max_episode_steps=50")
+    run = tmp_path / "run"
+    nogoal = runner.invoke(app, ["train-policy", *GYM, "--steps", "64", "--demos",
+                                 str(demos), "--set", "demo_starts.share=0.5",
+                                 "--run-dir", str(run)])
+    assert nogoal.exit_code == 2
+    assert nogoal.stderr.strip().splitlines()[-1] == (
+        f"error: demo_starts: the teacher in {demos} reached no goal, so there is no "
+        "state to start from")
+    nodemos = runner.invoke(app, ["train-policy", *GYM, "--steps", "64",
+                                  "--set", "demo_starts.share=0.5", "--run-dir", str(run)])
+    assert nodemos.exit_code == 2
+    last = nodemos.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: ") and "demo_starts.share needs --demos" in last, last
+    assert not run.exists()
