@@ -11,7 +11,8 @@ from . import save_figure
 def plot_learning_curve(rows: list[dict[str, Any]], path: Path, title: str = "") -> Path | None:
     """Episode reward and consecutive successes against steps, as a PNG; with a goal
     curriculum, a third panel shows its widest goal distance, with a line at each stage
-    (and its training success tolerance when it tightens one).
+    (and its training success tolerance when it tightens one, and on a second axis the
+    value of a simulator option its schedule steps).
 
     Args:
         rows: ``metrics.jsonl`` rows (each with ``step``; episode metrics where known).
@@ -63,8 +64,24 @@ def plot_learning_curve(rows: list[dict[str, Any]], path: Path, title: str = "")
             ax_c.step([s for s, _ in tolerance], [t for _, t in tolerance], where="post",
                       color="tab:orange", lw=1.2, ls="--", label="success tolerance (rad)")
             ax_c.legend(fontsize=8, loc="upper left")
+        _plot_schedule(ax_c, rows)
     axes[-1].set_xlabel("environment steps")
     if title:
         fig.suptitle(title)
     fig.tight_layout()
     return save_figure(fig, Path(path))
+
+
+def _plot_schedule(ax: Any, rows: list[dict[str, Any]]) -> None:
+    """A curriculum schedule's simulator option (``curriculum_<option>``, e.g.
+    ``curriculum_rounding``) against steps, on a second axis of ``ax``."""
+    fixed = {"curriculum_stage", "curriculum_max_angle", "curriculum_goal_share",
+             "curriculum_tolerance", "curriculum_schedule_share"}
+    names = sorted({k for r in rows if "curriculum_schedule_share" in r for k in r
+                    if k.startswith("curriculum_") and k not in fixed})
+    for name in names[:1]:  # a schedule steps one option
+        values = sorted((r["step"], r[name]) for r in rows if "step" in r and name in r)
+        twin = ax.twinx()
+        twin.step([s for s, _ in values], [v for _, v in values], where="post",
+                  color="tab:brown", lw=1.2, ls=":")
+        twin.set_ylabel(f"schedule: {name.removeprefix('curriculum_')}", color="tab:brown")

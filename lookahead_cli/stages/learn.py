@@ -90,10 +90,23 @@ def _pick(found: list[tuple[int, Path]], every: int, budget: int | None
 
 
 def _frozen(curriculum: dict[str, Any]) -> GoalCurriculumOptions:
-    """The run's curriculum held at a level: no promotion, and episodes from spawns only
-    (restarts are a training distribution, never evaluated)."""
+    """The run's curriculum held at a level: no promotion (of its goals or its
+    simulator-option schedule), and episodes from spawns only (restarts are a training
+    distribution, never evaluated)."""
+    schedule = {**(curriculum.get("schedule") or {}), "window": _FROZEN_WINDOW}
     return GoalCurriculumOptions.model_validate(
-        {**curriculum, "window": _FROZEN_WINDOW, "restarts": {"share": 0.0}})
+        {**curriculum, "window": _FROZEN_WINDOW, "restarts": {"share": 0.0},
+         "schedule": schedule})
+
+
+def _level_name(options: GoalCurriculumOptions, level: dict[str, float]) -> str:
+    """A frozen level's stage, and the value of its schedule's option where it has one
+    (``any (rounding 0.25)``)."""
+    name = options.stages[int(level["curriculum_stage"])]
+    option = options.schedule.option
+    if option is None:
+        return name
+    return f"{name} ({option} {level[f'curriculum_{option}']:g})"
 
 
 def _summary(stats: list[EpisodeResult], max_steps: int) -> dict[str, Any]:
@@ -177,7 +190,8 @@ def _evaluate_checkpoint(run: _RunEval, step: int, directory: Path, cfg: LearnBe
             if not isinstance(env, CurriculumEnv):
                 raise UserError(f"{run.path} was trained with a curriculum that simulator "
                                 f"'{run.sim.name}' does not offer")
-            env.set_curriculum(_frozen(run.curriculum))
+            frozen = _frozen(run.curriculum)
+            env.set_curriculum(frozen)
             try:
                 env.load_curriculum_state(state)
             except ValueError as err:  # a checkpoint copied beside another run's config
@@ -187,8 +201,7 @@ def _evaluate_checkpoint(run: _RunEval, step: int, directory: Path, cfg: LearnBe
             row["curriculum"] = {**_summary(evaluate(env, ctrl, cfg.episodes, cfg.seed,
                                                      device), int(env.max_episode_steps)),
                                  "stage": int(level["curriculum_stage"]),
-                                 "stage_name": _frozen(run.curriculum).stages[
-                                     int(level["curriculum_stage"])],
+                                 "stage_name": _level_name(frozen, level),
                                  "max_angle": level["curriculum_max_angle"]}
     if cfg.teacher_starts and run.demo_starts is not None:
         row["teacher"] = _evaluate_from_teacher(run, ctrl, state, cfg, device)

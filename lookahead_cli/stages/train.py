@@ -31,7 +31,7 @@ from ..contracts import (
     VectorEnv,
 )
 from ..errors import UserError
-from ..task.curriculum import GoalCurriculumOptions
+from ..task.curriculum import WIDEST, GoalCurriculumOptions
 from ..task.demo_starts import (
     DemoStartOptions,
     TeacherStarts,
@@ -242,12 +242,20 @@ def start_curriculum(env: VectorEnv, options: GoalCurriculumOptions, sim: str) -
     """
     if not isinstance(env, CurriculumEnv):
         raise UserError(f"curriculum.enabled: simulator '{sim}' offers no goal curriculum")
-    if options.window < env.num_envs:
-        err_console.print(
-            f"warning: curriculum.window {options.window} is below num_envs {env.num_envs}: "
-            "copies that reach the time limit together fill the window with misses in one "
-            "step, so the level swings (docs/training.md, *Turning the object*)",
-            highlight=False, soft_wrap=True)
+    # the goal window matters only while there are goal stages to widen (or a tolerance
+    # to tighten)
+    only_task_goals = (options.stages == ["any"] and options.start_angle >= WIDEST
+                       and options.start_tolerance is None)
+    windows = [] if only_task_goals else [("curriculum.window", options.window)]
+    if options.schedule.option is not None:
+        windows.append(("curriculum.schedule.window", options.schedule.window))
+    for name, window in windows:
+        if window < env.num_envs:
+            err_console.print(
+                f"warning: {name} {window} is below num_envs {env.num_envs}: copies that "
+                "reach the time limit together fill the window with misses in one step, "
+                "so the level swings (docs/training.md, *Turning the object*)",
+                highlight=False, soft_wrap=True)
     env.set_curriculum(options)
 
 

@@ -15,7 +15,10 @@ rolling the object over, the skill 3-D goals need, is learned without the yaw's
 precision), ``faces`` (the paper's uniform goals, kept to those within ``max_angle`` of
 lying on a face: any face down, any yaw, a tilt that widens; from ``MAX_REST_TILT`` on,
 every uniform goal), and ``any`` (a rotation about a uniformly drawn axis; at ``max_angle = pi``
-this is the paper's uniform goal on SO(3)).
+this is the paper's uniform goal on SO(3)). After the goal stages a curriculum may
+step a simulator option through values (:class:`SimScheduleOptions`: the cube's edge
+``rounding`` from a rounded box down to the sharp one), each copy taking the new value
+when its next episode starts.
 
 The curriculum's bookkeeping (:class:`GoalCurriculum`) is plain Python, fed with the
 outcome of every goal a vector environment saw (reached, or abandoned when its episode
@@ -41,6 +44,9 @@ Stage = Literal["yaw", "tilt", "yaw_tilt", "face_down", "roll", "faces", "any"]
 #: the farthest any orientation lies from one resting on a face of its bounding box
 #: (a body diagonal pointing down: ``arccos(1 / sqrt(3))``)
 MAX_REST_TILT = math.acos(1.0 / math.sqrt(3.0))
+#: A stage is at its widest from here on (pi, less what a config's ``3.14159`` leaves
+#: out): its next promotion starts the next stage
+WIDEST = math.pi - 1e-4
 
 
 class RestartOptions(Options):
@@ -102,6 +108,48 @@ class RestartOptions(Options):
     refresh_every: int = Field(
         64, gt=0, description="Control steps between redraws of the workers' pools.",
     )
+
+
+class SimScheduleOptions(Options):
+    """A simulator option stepped through values once the goal stages are done: a
+    curriculum over the task itself rather than its goals (e.g. ``rounding``: a box with
+    rounded edges, then sharper ones, down to the task's own shape). The share of goals
+    reached over the last ``window`` goals moves it a value on, or back. Each copy takes
+    a new value when its next episode starts (no episode is cut short); evaluation,
+    collection and planning keep the simulator's own option. A simulator that cannot
+    change the option during a run refuses it when the curriculum is set."""
+
+    option: str | None = Field(
+        None, description="The simulator option (a field of sim.options) to step, e.g. "
+        "'rounding' (None: no schedule).",
+    )
+    values: list[float] = Field(
+        [], description="Its values in order, the easiest first; the last is usually the "
+        "task's own (sim.options' value, which evaluation keeps).",
+    )
+    promote_at: float = Field(
+        0.3, gt=0, le=1, description="Share of goals reached, over a full window, at "
+        "which the next value is taken.",
+    )
+    demote_at: float | None = Field(
+        None, ge=0, lt=1, description="Share of goals reached, over a full window, below "
+        "which the previous value is taken again (None: never goes back).",
+    )
+    window: int = Field(
+        2048, gt=0, description="Goal outcomes the share is computed over; the window "
+        "restarts after each change.",
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> SimScheduleOptions:
+        if self.option is not None and not self.values:
+            raise ValueError("curriculum.schedule.values is empty: give the option's "
+                             "values, the easiest first")
+        if self.option is None and self.values:
+            raise ValueError("curriculum.schedule.values needs curriculum.schedule.option")
+        if self.demote_at is not None and self.demote_at >= self.promote_at:
+            raise ValueError("curriculum.schedule.demote_at must be below its promote_at")
+        return self
 
 
 class GoalCurriculumOptions(Options):
@@ -190,6 +238,11 @@ class GoalCurriculumOptions(Options):
         "states of training itself (share 0: off). Needs enabled; for the task's own goals "
         "throughout, use stages [any] with start_angle pi.",
     )
+    schedule: SimScheduleOptions = Field(
+        default_factory=SimScheduleOptions, description="A simulator option stepped "
+        "through values after the goal stages (option None: off). Needs enabled; for the "
+        "task's own goals throughout, use stages [any] with start_angle pi.",
+    )
 
     @classmethod
     def frozen(cls, stage: Stage, max_angle: float, min_angle: float) -> GoalCurriculumOptions:
@@ -204,6 +257,9 @@ class GoalCurriculumOptions(Options):
             raise ValueError("curriculum.min_angle must be below start_angle")
         if self.demote_at is not None and self.demote_at >= self.promote_at:
             raise ValueError("curriculum.demote_at must be below promote_at")
+        if self.schedule.option is not None and not self.enabled:
+            raise ValueError("curriculum.schedule needs curriculum.enabled: true (stages "
+                             "[any] with start_angle pi keeps the task's goals)")
         if self.restarts.share > 0 and not self.enabled:
             raise ValueError("curriculum.restarts.share needs curriculum.enabled: true "
                              "(stages [any] with start_angle pi keeps the task's goals)")
@@ -231,6 +287,9 @@ class GoalLevel:
     tilt_heading_spread: float = 0.4
     #: share of goals drawn from the task's own goal_mode instead of this level
     task_share: float = 0.0
+    #: simulator options this level trains under (the schedule's: ``{}`` for the
+    #: simulator's own), as ``((name, value), ...)``
+    sim_options: tuple[tuple[str, float], ...] = ()
 
     @property
     def goal_metric(self) -> Literal["tilt"] | None:
@@ -242,7 +301,8 @@ class GoalLevel:
         return {"stage": self.stage, "max_angle": self.max_angle, "min_angle": self.min_angle,
                 "tolerance": self.tolerance, "yaw_direction": self.yaw_direction,
                 "tilt_heading": self.tilt_heading,
-                "tilt_heading_spread": self.tilt_heading_spread, "task_share": self.task_share}
+                "tilt_heading_spread": self.tilt_heading_spread, "task_share": self.task_share,
+                "sim_options": dict(self.sim_options)}
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> GoalLevel:
@@ -252,7 +312,9 @@ class GoalLevel:
                    str(data.get("yaw_direction", "both")),
                    None if heading is None else float(heading),
                    float(data.get("tilt_heading_spread", 0.4)),
-                   float(data.get("task_share", 0.0)))
+                   float(data.get("task_share", 0.0)),
+                   tuple((str(k), float(v)) for k, v in
+                         (data.get("sim_options") or {}).items()))
 
 
 class GoalCurriculum:
@@ -273,6 +335,11 @@ class GoalCurriculum:
         self.demotions = 0
         self._outcomes: deque[bool] = deque(maxlen=options.window)
         self.goals_seen = 0
+        #: where the simulator-option schedule stands (an index into its values)
+        self.schedule_index = 0
+        self.schedule_promotions = 0
+        self.schedule_demotions = 0
+        self._schedule_outcomes: deque[bool] = deque(maxlen=options.schedule.window)
 
     @property
     def level(self) -> GoalLevel:
@@ -280,18 +347,43 @@ class GoalCurriculum:
         o = self.options
         return GoalLevel(o.stages[self.stage_index], self.max_angle, o.min_angle,
                          self.tolerance, o.yaw_direction, o.tilt_heading,
-                         o.tilt_heading_spread, o.task_goal_share)
+                         o.tilt_heading_spread, o.task_goal_share, self.sim_options)
+
+    @property
+    def sim_options(self) -> tuple[tuple[str, float], ...]:
+        """The simulator option values training runs under now (the schedule's;
+        empty without one)."""
+        s = self.options.schedule
+        if s.option is None:
+            return ()
+        return ((s.option, float(s.values[self.schedule_index])),)
+
+    @property
+    def _goals_done(self) -> bool:
+        """The goal stages are at their widest and the tolerance at the task's."""
+        return self._widest and self.tolerance is None
 
     @property
     def finished(self) -> bool:
-        """Whether nothing is left to change: the last stage is at its widest and the
-        training tolerance (with a schedule) has reached the task's."""
-        return self._widest and self.tolerance is None
+        """Whether nothing is left to change: the last stage is at its widest, the
+        training tolerance (with a schedule) has reached the task's and the simulator
+        option's schedule (with one that never goes back) has reached its last value."""
+        s = self.options.schedule
+        return self._goals_done and (s.option is None or (
+            self.schedule_index == len(s.values) - 1 and s.demote_at is None))
+
+    @property
+    def schedule_share(self) -> float:
+        """Share of the goals in the schedule's window that were reached (NaN when
+        empty)."""
+        if not self._schedule_outcomes:
+            return math.nan
+        return sum(self._schedule_outcomes) / len(self._schedule_outcomes)
 
     @property
     def _widest(self) -> bool:
         return (self.stage_index == len(self.options.stages) - 1
-                and self.max_angle >= math.pi)
+                and self.max_angle >= WIDEST)
 
     @property
     def success_share(self) -> float:
@@ -303,14 +395,25 @@ class GoalCurriculum:
     def record(self, reached: int, abandoned: int) -> bool:
         """Add goal outcomes; returns whether the level changed.
 
+        Once the goal stages are done, the outcomes move the simulator-option schedule
+        (where there is one). The caller leaves out goals of episodes that started under
+        an earlier level's simulator options, so that the schedule's window measures
+        the value in force.
+
         Args:
             reached: goals reached in the step(s) being recorded.
             abandoned: goals whose episode ended before they were reached.
         """
-        self._outcomes.extend([True] * int(reached) + [False] * int(abandoned))
-        self.goals_seen += int(reached) + int(abandoned)
+        outcomes = [True] * int(reached) + [False] * int(abandoned)
+        self._outcomes.extend(outcomes)
+        self.goals_seen += len(outcomes)
         o = self.options
-        if self.finished or len(self._outcomes) < o.window:
+        if self.finished:
+            return False
+        if self._goals_done:
+            self._schedule_outcomes.extend(outcomes)
+            return self._step_schedule()
+        if len(self._outcomes) < o.window:
             return False
         if o.demote_at is not None and self.success_share < o.demote_at:
             if self.max_angle <= o.start_angle + 1e-9:  # already at the stage's start
@@ -326,13 +429,30 @@ class GoalCurriculum:
             tighter = self.tolerance * o.tolerance_decay
             self.tolerance = None if tighter <= self.task_tolerance + 1e-9 else tighter
         if not self._widest:  # at the widest only the tolerance had left to tighten
-            if self.max_angle >= math.pi:
+            if self.max_angle >= WIDEST:
                 self.stage_index += 1
                 self.max_angle = o.start_angle
             else:
                 self.max_angle = min(math.pi, self.max_angle + o.angle_step)
         self.promotions += 1
         self._outcomes.clear()
+        return True
+
+    def _step_schedule(self) -> bool:
+        """Move the simulator option a value on (or back) on a full window."""
+        s = self.options.schedule
+        if len(self._schedule_outcomes) < s.window:
+            return False
+        share = self.schedule_share
+        if s.demote_at is not None and share < s.demote_at and self.schedule_index > 0:
+            self.schedule_index -= 1
+            self.schedule_demotions += 1
+        elif share >= s.promote_at and self.schedule_index < len(s.values) - 1:
+            self.schedule_index += 1
+            self.schedule_promotions += 1
+        else:
+            return False
+        self._schedule_outcomes.clear()
         return True
 
     def metrics(self) -> dict[str, float]:
@@ -343,6 +463,9 @@ class GoalCurriculum:
         if self.options.start_tolerance is not None:
             out["curriculum_tolerance"] = float(
                 self.task_tolerance if self.tolerance is None else self.tolerance)
+        for name, value in self.sim_options:
+            out[f"curriculum_{name}"] = value
+            out["curriculum_schedule_share"] = float(self.schedule_share)
         return out
 
     def state_dict(self) -> dict[str, Any]:
@@ -350,7 +473,11 @@ class GoalCurriculum:
         return {"stage_index": self.stage_index, "max_angle": self.max_angle,
                 "promotions": self.promotions, "demotions": self.demotions,
                 "goals_seen": self.goals_seen, "tolerance": self.tolerance,
-                "outcomes": [bool(v) for v in self._outcomes]}
+                "outcomes": [bool(v) for v in self._outcomes],
+                "schedule_index": self.schedule_index,
+                "schedule_promotions": self.schedule_promotions,
+                "schedule_demotions": self.schedule_demotions,
+                "schedule_outcomes": [bool(v) for v in self._schedule_outcomes]}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Continue from :meth:`state_dict`'s output."""
@@ -368,6 +495,16 @@ class GoalCurriculum:
             self.tolerance = None if tol is None else float(tol)
         self._outcomes.clear()
         self._outcomes.extend(bool(v) for v in state["outcomes"])
+        index = int(state.get("schedule_index", 0))  # none before the schedule existed
+        values = self.options.schedule.values
+        if index and not 0 <= index < len(values):
+            raise ValueError(f"curriculum schedule value {index} is not one of this run's "
+                             f"{len(values)} values")
+        self.schedule_index = index
+        self.schedule_promotions = int(state.get("schedule_promotions", 0))
+        self.schedule_demotions = int(state.get("schedule_demotions", 0))
+        self._schedule_outcomes.clear()
+        self._schedule_outcomes.extend(bool(v) for v in state.get("schedule_outcomes", []))
 
 
 # ---------------------------------------------------------------------- goal sampling

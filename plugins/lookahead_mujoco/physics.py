@@ -1,6 +1,8 @@
 """Copies of the MuJoCo scene behind the shared ``HandPhysics`` protocol.
 
-One compiled ``MjModel`` serves every copy of a block; each copy is its own ``MjData``.
+One compiled ``MjModel`` serves every copy of a block; each copy is its own ``MjData``
+(a copy given another object by a curriculum's schedule, :meth:`MuJoCoPhysics.set_object`,
+steps a model compiled for that object, shared by the copies that hold it).
 A control step computes every copy's controls in one numpy expression, then per copy
 sets ``ctrl``, calls ``mj_step`` once for all substeps and copies ``qpos``/``qvel`` (and
 the servo setpoints) into preallocated arrays; the state rows are then assembled for the
@@ -60,6 +62,10 @@ class MuJoCoPhysics:
         self.scene = scene or build_model(options)
         self.model = m = self.scene.model
         self.datas = [mujoco.MjData(m) for _ in range(count)]
+        #: each copy's scene (all the same one, until set_object gives a copy another
+        #: object; every scene has the same joints, bodies and state layout)
+        self.scenes = [self.scene] * count
+        self._scene_of: dict[tuple[float, float], Scene] = {self._key(o): self.scene}
 
         lower, upper = o.joint_limits
         self.lower, self.upper = np.asarray(lower), np.asarray(upper)
@@ -87,6 +93,7 @@ class MuJoCoPhysics:
         # building them is a Python call per array and copy on every step otherwise)
         self._views = [(d.ctrl, d.qpos, d.qvel, d.act) for d in self.datas]
         self._renderer: mujoco.Renderer | None = None
+        self._render_model: mujoco.MjModel | None = None
         self._substeps = o.substeps
         self._obj_body = self.model.body("object").id
         # where the state holds the servos' setpoints (task option include_setpoints)
@@ -122,13 +129,13 @@ class MuJoCoPhysics:
     def step(self, rows: np.ndarray, action: np.ndarray, out: np.ndarray) -> None:
         """One control step of copies ``rows``; their state rows into ``out``."""
         ctrl = self.controls(rows, np.asarray(action, dtype=np.float64))
-        m, step, n = self.model, mujoco.mj_step, self._substeps
+        step, n, scenes = mujoco.mj_step, self._substeps, self.scenes
         qpos, qvel, acts, datas, views = self._qpos, self._qvel, self._act, self.datas, self._views
         # per copy only what cannot be batched: the controls in, the step, three row copies
         for j, i in enumerate(rows):
             c, qp, qv, ac = views[i]
             c[:] = ctrl[j]
-            step(m, datas[i], n)
+            step(scenes[i].model, datas[i], n)
             qpos[i] = qp
             qvel[i] = qv
             acts[i] = ac
@@ -171,7 +178,8 @@ class MuJoCoPhysics:
         over from the last episode): joints at rest at ``joint_pos`` with the servos'
         setpoints on them (and filtered or ramped tendon motors where they hold the
         fingers at rest), the object at rest at ``obj_pos``, ``obj_quat``."""
-        m, d, sc = self.model, self.datas[i], self.scene
+        sc, d = self.scenes[i], self.datas[i]
+        m = sc.model
         mujoco.mj_resetData(m, d)
         d.qpos[sc.qpos] = joint_pos
         p = sc.obj_qpos
@@ -192,7 +200,8 @@ class MuJoCoPhysics:
         fingers at their positions and velocities. With ``include_setpoints`` the
         servos' setpoints are the state's ``servo_setpoint`` instead: the copy then
         steps exactly as the environment it was read from."""
-        sc, m, d = self.scene, self.model, self.datas[i]
+        sc, d = self.scenes[i], self.datas[i]
+        m = sc.model
         row = np.asarray(row, dtype=np.float64)
         n = len(sc.qpos)
         mujoco.mj_resetData(m, d)
@@ -231,9 +240,27 @@ class MuJoCoPhysics:
                                                 self.options.tendon_joint_damping)
         self.datas[i].act[sc.tendon_act] = self.motor[i]
 
-    def lowest_point(self, quat: np.ndarray) -> float:
-        """How far below its centre the object reaches in orientation ``quat``."""
-        return float(self.scene.geometry.support(rotation_matrix(quat)[2]))
+    def lowest_point(self, i: int, quat: np.ndarray) -> float:
+        """How far below its centre copy ``i``'s object reaches in orientation ``quat``."""
+        return float(self.scenes[i].geometry.support(rotation_matrix(quat)[2]))
+
+    @staticmethod
+    def _key(options: MuJoCoOptions) -> tuple[float, float]:
+        return (float(options.density), float(options.rounding))
+
+    def set_object(self, i: int, options: MuJoCoOptions) -> None:
+        """Give copy ``i`` the object of ``options`` (another density or rounding): the
+        scene compiled for it (once per block, kept while a copy holds it) and fresh
+        data, at rest until the next :meth:`reset` or :meth:`load_state`."""
+        key = self._key(options)
+        scene = self._scene_of.get(key)
+        if scene is None:
+            scene = self._scene_of[key] = build_model(options)
+        self.scenes[i] = scene
+        d = self.datas[i] = mujoco.MjData(scene.model)
+        self._views[i] = (d.ctrl, d.qpos, d.qvel, d.act)
+        held = {id(s) for s in self.scenes}
+        self._scene_of = {k: s for k, s in self._scene_of.items() if id(s) in held}
 
     # ------------------------------------------------------------------ render
 
@@ -244,10 +271,14 @@ class MuJoCoPhysics:
         Raises:
             RuntimeError: no OpenGL context could be made.
         """
+        model = self.scenes[i].model
         if self._renderer is None or (self._renderer.width, self._renderer.height) != (
-                width, height):
+                width, height) or self._render_model is not model:
+            if self._renderer is not None:
+                self._renderer.close()
             try:
-                self._renderer = mujoco.Renderer(self.model, height, width)
+                self._renderer = mujoco.Renderer(model, height, width)
+                self._render_model = model
             except Exception as exc:
                 raise RuntimeError(
                     f"MuJoCo cannot render here ({exc}); on a machine without a display "

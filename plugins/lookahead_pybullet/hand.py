@@ -271,6 +271,16 @@ class HandSim:
         rot = np.asarray(pb.getMatrixFromQuaternion(quat.tolist())).reshape(3, 3)
         return float(self.asset.support(rot[2]))
 
+    def set_asset(self, asset: ObjectAsset) -> None:
+        """Swap the object for ``asset``'s (out of the way until the next reset)."""
+        cid = self.cid
+        pb.removeBody(self.obj, physicsClientId=cid)
+        if self.goal_body is not None:
+            pb.removeBody(self.goal_body, physicsClientId=cid)
+            self.goal_body = None
+        self.asset = asset
+        self._load_object(FAR_AWAY, (0.0, 0.0, 0.0, 1.0))
+
     # ------------------------------------------------------------------ render
 
     def render(self, width: int, height: int, goal: np.ndarray | None = None) -> np.ndarray:
@@ -338,9 +348,17 @@ class PyBulletPhysics:
         """See :meth:`HandSim.read`."""
         self.sims[i].read(out)
 
-    def lowest_point(self, quat: np.ndarray) -> float:
+    def lowest_point(self, i: int, quat: np.ndarray) -> float:
         """See :meth:`HandSim.lowest_point`."""
-        return self.sims[0].lowest_point(quat)
+        return self.sims[i].lowest_point(quat)
+
+    def set_object(self, i: int, options: PyBulletOptions) -> None:
+        """Give copy ``i`` the object of ``options`` (another density or rounding; its
+        asset built once and cached on disk)."""
+        from .objects import build
+
+        self.sims[i].set_asset(build(options.object, options.density, options.size,
+                                     rounding=options.rounding))
 
     def render(self, i: int, width: int, height: int, goal: np.ndarray) -> np.ndarray:
         """See :meth:`HandSim.render`."""

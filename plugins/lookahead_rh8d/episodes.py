@@ -23,7 +23,14 @@ from .options import HandOptions
 
 #: Keys of the arrays :meth:`EnvBatch.step` returns.
 STEP_KEYS = ("state", "goal", "reward", "terminated", "truncated", "final_state", "success",
-             "episode_return", "episode_length", "episode_successes", "teacher_goal")
+             "episode_return", "episode_length", "episode_successes", "teacher_goal",
+             "on_level")
+
+#: The simulator options a curriculum's schedule may change during a run
+#: (``curriculum.schedule.option``): each rebuilds a copy's object at its next episode
+#: start (:meth:`HandPhysics.set_object`); the object's outer size, and so its spawn,
+#: stays.
+RESHAPEABLE = ("rounding", "density")
 
 
 class HandPhysics(Protocol):
@@ -58,8 +65,13 @@ class HandPhysics(Protocol):
         """Copy ``i`` at the physical state of one task-state ``row`` (from scratch: no
         contact carried over); what the state leaves out is the backend's to choose."""
 
-    def lowest_point(self, quat: np.ndarray) -> float:
-        """How far below its centre the object reaches in orientation ``quat``."""
+    def lowest_point(self, i: int, quat: np.ndarray) -> float:
+        """How far below its centre copy ``i``'s object reaches in orientation ``quat``."""
+
+    def set_object(self, i: int, options: HandOptions) -> None:
+        """Give copy ``i`` the object of ``options`` (its name, size, density and
+        rounding; only :data:`RESHAPEABLE` options differ from the copy's own), to take
+        effect at the copy's next :meth:`reset` or :meth:`load_state`."""
 
     def render(self, i: int, width: int, height: int, goal: np.ndarray) -> np.ndarray:
         """An RGB frame ``[height, width, 3]`` of copy ``i`` with ``goal`` shown."""
@@ -128,6 +140,11 @@ class EnvBatch:
         #: copies whose episode started from a teacher's state and has not yet reached
         #: or missed its first goal
         self._teacher_pending = np.zeros(k, dtype=bool)
+        #: the simulator options (RESHAPEABLE ones) the level asks for, each copy's
+        #: episode's, and whether each copy's episode runs under the level's
+        self._wanted: tuple[tuple[str, float], ...] = ()
+        self._copy_options: list[tuple[tuple[str, float], ...]] = [()] * k
+        self._on_level = np.ones(k, dtype=bool)
         self._np: list[np.random.Generator] = []
         self._torch: list[torch.Generator] = []
         self.seed(0)
@@ -148,8 +165,11 @@ class EnvBatch:
 
     def set_goal_level(self, level: GoalLevel | None) -> None:
         """Draw later goals near the object under a curriculum ``level`` (``None``: the
-        task's ``goal_mode``)."""
+        task's ``goal_mode``); each copy takes the level's simulator options (its
+        schedule's) when its next episode starts."""
         self.goal_level = level
+        self._wanted = () if level is None else tuple(level.sim_options)
+        self._on_level = np.array([c == self._wanted for c in self._copy_options])
         # a level may score goals otherwise than the task: a looser training tolerance,
         # or (the roll stage) the tilt metric; rewards and goal draws then use a copy
         own = self.task.options
@@ -233,6 +253,10 @@ class EnvBatch:
         self.ep_successes[i] = 0
         self._teacher_pending[i] = False
         self._limit[i] = self.max_steps
+        if self._copy_options[i] != self._wanted:
+            self.physics.set_object(i, self.options.model_copy(update=dict(self._wanted)))
+            self._copy_options[i] = self._wanted
+            self._on_level[i] = True
         if self._start_from_teacher(i):
             return
         if self._restart(i):
@@ -248,7 +272,7 @@ class EnvBatch:
         q[self.pos_local] = o.reset_joint_noise * (u * (hi - lo) + lo)
         xy = rng.uniform(-1.0, 1.0, 2) * o.reset_position_noise
         physics = self.physics
-        height = physics.lowest_point(orientation) + o.drop_height
+        height = physics.lowest_point(i, orientation) + o.drop_height
         pos = np.array([self.spawn[0] + xy[0], self.spawn[1] + xy[1], height])
         physics.reset(i, q, pos, orientation)
         physics.read(i, self.state[i])
@@ -297,7 +321,8 @@ class EnvBatch:
         self._teacher_pending[idx] = pending & ~success & ~done
         out = {"reward": reward, "terminated": terminated, "truncated": truncated,
                "final_state": nxt, "success": success,
-               "teacher_goal": teacher_goal.astype(np.int8)}
+               "teacher_goal": teacher_goal.astype(np.int8),
+               "on_level": self._on_level[idx].copy()}
         if done.any():
             nan = np.float32(np.nan)
             out["episode_return"] = np.where(done, self.ep_return[idx], nan).astype(np.float32)

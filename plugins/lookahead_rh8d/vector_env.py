@@ -22,14 +22,16 @@ import weakref
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
+from lookahead_cli.config import format_validation_error
 from lookahead_cli.contracts import StepResult, VectorEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task.curriculum import GoalCurriculum, GoalCurriculumOptions, GoalLevel
 from lookahead_cli.task.demo_starts import DemoStartOptions, StartSchedule, TeacherStarts
 
 from .actuation import build_task, spawn_point
-from .episodes import EnvBatch, PhysicsBuilder
+from .episodes import RESHAPEABLE, EnvBatch, PhysicsBuilder
 from .restarts import StateArchive
 
 _INFO_KEYS = ("final_state", "success", "episode_return", "episode_length",
@@ -227,7 +229,9 @@ class HandVectorEnv(VectorEnv):
         if self.curriculum is None:
             return
         success, done = out["success"], out["terminated"] | out["truncated"]
-        if self.curriculum.record(int(success.sum()), int((done & ~success).sum())):
+        ours = out["on_level"]  # goals of episodes under the level's simulator options
+        if self.curriculum.record(int((success & ours).sum()),
+                                  int((done & ~success & ours).sum())):
             self._level_changed = True
         if self.archive is not None:
             self.archive.offer(out["final_state"], ~out["terminated"])
@@ -284,6 +288,7 @@ class HandVectorEnv(VectorEnv):
         if options.start_tolerance is not None and options.start_tolerance <= tolerance:
             raise UserError(f"curriculum.start_tolerance {options.start_tolerance} must "
                             f"exceed the task's success_tolerance {tolerance}")
+        self._check_schedule(options)
         self.curriculum = GoalCurriculum(options, tolerance)
         self._level_changed = True
         self._send_goal_level()
@@ -295,6 +300,29 @@ class HandVectorEnv(VectorEnv):
             self.archive = StateArchive(restarts, self.task.layout, spawn_point(self.options),
                                         adduction, seed=self._seed)
             self._send_restart_pools(force=True)
+
+    def _check_schedule(self, options: GoalCurriculumOptions) -> None:
+        """Refuse a schedule of an option this simulator cannot change during a run, or
+        a value its options refuse (a rounded egg).
+
+        Raises:
+            UserError: either.
+        """
+        schedule = options.schedule
+        if schedule.option is None:
+            return
+        if schedule.option not in RESHAPEABLE:
+            raise UserError(f"curriculum.schedule.option {schedule.option!r}: this "
+                            "simulator changes only " + ", ".join(RESHAPEABLE)
+                            + " during a run")
+        own = self.options.model_dump()
+        for value in schedule.values:
+            try:
+                type(self.options).model_validate({**own, schedule.option: value})
+            except ValidationError as exc:
+                raise UserError(f"curriculum.schedule: {schedule.option} {value}: "
+                                + format_validation_error(exc, prefix="sim.options")
+                                ) from None
 
     def set_start_states(self, starts: TeacherStarts, options: DemoStartOptions) -> None:
         """Start ``options.share`` of later episodes from the teacher's states within the

@@ -25,3 +25,15 @@ def test_curves_with_and_without_a_tolerance_schedule(tmp_path):
         image = mpimg.imread(path)
         assert image.shape[0] > image.shape[1]  # three panels, stacked
     assert plot_learning_curve([{"step": 1}], tmp_path / "none.png") is None
+
+
+def test_a_schedules_option_is_drawn_on_a_second_axis(tmp_path):
+    import matplotlib.image as mpimg
+
+    rows = _rows(False)
+    scheduled = [{**r, "curriculum_rounding": 0.5 - 0.1 * (r["step"] // 2000),
+                  "curriculum_schedule_share": 0.2} for r in rows]
+    plain = plot_learning_curve(rows, tmp_path / "plain.png", "t")
+    drawn = plot_learning_curve(scheduled, tmp_path / "scheduled.png", "t")
+    a, b = mpimg.imread(plain), mpimg.imread(drawn)
+    assert a.shape == b.shape and (abs(a - b) > 0.1).any()

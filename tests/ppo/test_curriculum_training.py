@@ -158,3 +158,24 @@ def test_a_window_below_the_number_of_copies_is_warned_about(tmp_path):
                                  "--run-dir", str(tmp_path / "run")])
     assert result.exit_code == 0, result.output
     assert "curriculum.window 1 is below num_envs 2" in result.output
+
+
+def test_a_rounding_schedule_is_logged_checkpointed_and_evaluated_at_its_value(tmp_path):
+    run = tmp_path / "run"
+    schedule = ["--set", "curriculum.enabled=true", "--set", "curriculum.stages=[any]",
+                "--set", "curriculum.start_angle=3.14159",
+                "--set", "curriculum.schedule.option=rounding",
+                "--set", "curriculum.schedule.values=[0.5,0.0]"]
+    result = runner.invoke(app, ["train-policy", *HAND[:15], *schedule, "--steps", "64",
+                                 "--set", "policy.options.save_every=2",
+                                 "--run-dir", str(run)])
+    assert result.exit_code == 0, result.output
+    rows = _rows(run)
+    assert rows and all(r["curriculum_rounding"] == 0.5 for r in rows)
+    saved = _trainer(run)["curriculum"]
+    assert saved["schedule_index"] == 0 and "schedule_outcomes" in saved
+    result = runner.invoke(app, ["benchmark", "learn", str(run), "--episodes", "2",
+                                 "--num-envs", "2", "--json", "--run-dir", str(tmp_path / "b")])
+    assert result.exit_code == 0, result.output
+    row = json.loads(result.stdout)["rows"][-1]
+    assert row["curriculum"]["stage_name"] == "any (rounding 0.5)"

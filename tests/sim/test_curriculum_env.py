@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -12,6 +14,7 @@ from lookahead_cli.contracts import CurriculumEnv
 from lookahead_cli.errors import UserError
 from lookahead_cli.task import quat
 from lookahead_cli.task.curriculum import GoalCurriculumOptions
+from tests.fakes.hands import BACKENDS
 
 SIM = PyBulletSimulator()
 
@@ -173,3 +176,61 @@ def test_a_level_change_rescores_with_both_its_tolerance_and_its_metric() -> Non
     batch.set_goal_level(None)
     assert batch._scored is batch.task
     batch.close()
+
+
+# ------------------------------------------------ a schedule of the object's rounding
+
+
+def _hand(backend: str, copies: int, **options):
+    """``copies`` copies of ``backend`` in this process, and each copy's corner radius."""
+    if backend == "pybullet":
+        env = SIM.make_env(PyBulletOptions(num_workers=1, **options), copies, seed=0)
+        return env, lambda i: env._local.physics.sims[i].asset.corner_radius
+    from lookahead_mujoco.options import MuJoCoOptions
+    from lookahead_mujoco.plugin import MuJoCoSimulator
+
+    env = MuJoCoSimulator().make_env(MuJoCoOptions(num_workers=1, **options), copies, seed=0)
+    return env, lambda i: env._local.physics.scenes[i].geometry.corner_radius
+
+
+ROUNDING = GoalCurriculumOptions(enabled=True, stages=["any"], start_angle=math.pi,
+                                 schedule={"option": "rounding", "values": [0.5, 0.0],
+                                           "window": 10**6})
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_scheduled_rounding_reaches_each_copy_when_its_next_episode_starts(backend) -> None:
+    env, radius = _hand(backend, 2, task={"max_episode_steps": 4})
+    env.set_curriculum(ROUNDING)
+    state, _ = env.reset(0)
+    assert radius(0) > 0 and radius(1) > 0  # the schedule's first value: rounded
+    hold = _hold(state, env)
+    env.step(hold)
+    seen = env.curriculum_state()["goals_seen"]
+    env.load_curriculum_state({**env.curriculum_state(), "schedule_index": 1})
+    assert env.curriculum_metrics()["curriculum_rounding"] == 0.0
+    for _ in range(3):  # the episodes under way end on the rounded cube ...
+        res = env.step(hold)
+        assert radius(0) > 0 or res.truncated.all()
+    assert res.truncated.all() and not res.terminated.any()
+    # ... their goals are left out of the new value's count, and the next episodes
+    # run on the sharp cube, theirs counted
+    assert env.curriculum_state()["goals_seen"] == seen
+    assert radius(0) == 0 and radius(1) == 0
+    for _ in range(4):
+        res = env.step(hold)
+    assert res.truncated.all()
+    assert env.curriculum_state()["goals_seen"] == seen + 2
+    env.close()
+
+
+@pytest.mark.parametrize(("options", "schedule", "match"), [
+    ({"object": "egg"}, {"option": "rounding", "values": [0.5, 0.0]}, "rounding 0.5"),
+    ({}, {"option": "size", "values": [1.2, 1.0]}, "changes only rounding, density"),
+])
+def test_a_schedule_the_simulator_cannot_follow_is_refused(options, schedule, match) -> None:
+    env = SIM.make_env(PyBulletOptions(**options), 1, seed=0)
+    with pytest.raises(UserError, match=match):
+        env.set_curriculum(GoalCurriculumOptions(enabled=True, stages=["any"],
+                                                 start_angle=math.pi, schedule=schedule))
+    env.close()

@@ -398,3 +398,81 @@ def test_a_task_share_mixes_the_tasks_own_goals_into_the_levels() -> None:
     assert GoalLevel.from_json(level.to_json()) == level
     options = GoalCurriculumOptions(enabled=True, stages=["any"], task_goal_share=0.3)
     assert GoalCurriculum(options).level.task_share == 0.3
+
+
+# ------------------------------------------------------- the simulator-option schedule
+
+
+def _scheduled(**kw: object) -> GoalCurriculum:
+    schedule = {"option": "rounding", "values": [0.5, 0.25, 0.0], "window": 4,
+                "promote_at": 0.5, **kw}
+    return _curriculum(stages=["any"], start_angle=math.pi, schedule=schedule)
+
+
+def test_the_schedule_steps_on_a_full_window_and_back_below_demote_at() -> None:
+    c = _scheduled(demote_at=0.2)
+    assert c.level.sim_options == (("rounding", 0.5),)
+    assert not c.record(reached=1, abandoned=2)  # window not full
+    assert not c.record(reached=0, abandoned=1)  # full, share 0.25: between the bars
+    assert c.record(reached=3, abandoned=1)  # last 4: share 0.75 -> the next value
+    assert c.level.sim_options == (("rounding", 0.25),) and c.schedule_promotions == 1
+    assert math.isnan(c.schedule_share)  # the window restarts
+    assert c.record(reached=0, abandoned=4)  # share 0 < 0.2: back
+    assert c.level.sim_options == (("rounding", 0.5),) and c.schedule_demotions == 1
+    assert not c.record(reached=0, abandoned=4)  # not below the first value
+    assert c.metrics()["curriculum_rounding"] == 0.5
+    assert not c.finished  # it may go back, so it never finishes
+
+
+def test_the_schedule_waits_for_the_goal_stages_and_finishes_at_its_last_value() -> None:
+    c = _curriculum(stages=["yaw"], window=2, promote_at=1.0, start_angle=3.0,
+                    angle_step=1.0, schedule={"option": "rounding", "values": [0.4, 0.0],
+                                              "window": 2, "promote_at": 0.5})
+    assert c.record(2, 0) and c.level.max_angle == pytest.approx(math.pi)
+    assert c.level.sim_options == (("rounding", 0.4),)  # goals done, the schedule next
+    assert not c.record(1, 0)
+    assert c.record(1, 0) and c.level.sim_options == (("rounding", 0.0),)
+    assert c.finished and not c.record(2, 0)
+
+
+def test_the_schedule_state_round_trips_and_old_states_start_it_at_its_first_value() -> None:
+    a = _scheduled()
+    for reached, abandoned in [(3, 1), (1, 2), (2, 0)]:
+        a.record(reached, abandoned)
+    b = _scheduled()
+    b.load_state_dict(a.state_dict())
+    assert b.state_dict() == a.state_dict() and b.level == a.level
+    old = {k: v for k, v in a.state_dict().items() if not k.startswith("schedule")}
+    c = _scheduled()
+    c.load_state_dict(old)
+    assert c.schedule_index == 0
+    bad = {**a.state_dict(), "schedule_index": 7}
+    with pytest.raises(ValueError, match="schedule value 7"):
+        _scheduled().load_state_dict(bad)
+
+
+def test_a_schedule_needs_values_an_option_and_the_curriculum() -> None:
+    with pytest.raises(ValueError, match="values is empty"):
+        GoalCurriculumOptions(enabled=True, schedule={"option": "rounding"})
+    with pytest.raises(ValueError, match="needs curriculum.schedule.option"):
+        GoalCurriculumOptions(enabled=True, schedule={"values": [0.5]})
+    with pytest.raises(ValueError, match="needs curriculum.enabled"):
+        GoalCurriculumOptions(schedule={"option": "rounding", "values": [0.5]})
+    with pytest.raises(ValueError, match="demote_at"):
+        GoalCurriculumOptions(enabled=True, schedule={"option": "rounding", "values": [0.5],
+                                                      "promote_at": 0.3, "demote_at": 0.3})
+
+
+def test_a_level_carries_its_simulator_options_through_json() -> None:
+    level = _scheduled().level
+    assert GoalLevel.from_json(level.to_json()) == level
+    assert GoalLevel.from_json({"stage": "yaw", "max_angle": 1.0, "min_angle": 0.2}
+                               ).sim_options == ()
+
+
+def test_pi_written_to_five_places_is_the_widest() -> None:
+    c = _scheduled()
+    c2 = _curriculum(stages=["any"], start_angle=3.14159,
+                     schedule={"option": "rounding", "values": [0.5, 0.0], "window": 1})
+    assert c2.record(1, 0) and c2.level.sim_options == (("rounding", 0.0),)
+    assert c.level.max_angle == pytest.approx(math.pi)
