@@ -91,9 +91,11 @@ def _pick(found: list[tuple[int, Path]], every: int, budget: int | None
 
 def _frozen(curriculum: dict[str, Any]) -> GoalCurriculumOptions:
     """The run's curriculum held at a level: no promotion (of its goals or its
-    simulator-option schedule), and episodes from spawns only (restarts are a training
-    distribution, never evaluated)."""
-    schedule = {**(curriculum.get("schedule") or {}), "window": _FROZEN_WINDOW}
+    simulator-option schedule), and episodes from spawns only, on the schedule's current
+    value (restarts and reviews of earlier values are a training distribution, never
+    evaluated)."""
+    schedule = {**(curriculum.get("schedule") or {}), "window": _FROZEN_WINDOW,
+                "review_share": 0.0}
     return GoalCurriculumOptions.model_validate(
         {**curriculum, "window": _FROZEN_WINDOW, "restarts": {"share": 0.0},
          "schedule": schedule})

@@ -139,6 +139,14 @@ class SimScheduleOptions(Options):
         2048, gt=0, description="Goal outcomes the share is computed over; the window "
         "restarts after each change.",
     )
+    review_share: float = Field(
+        0.0, ge=0, lt=1, description="Share of episodes, drawn episode by episode, that "
+        "run on one of the values before the current one (uniformly), so that the easier "
+        "shapes stay in training while the current one is learned, as automatic domain "
+        "randomization trains on the whole range reached (OpenAI et al. 2019). Only "
+        "episodes on the current value count toward the window. 0: every episode on the "
+        "current value.",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> SimScheduleOptions:
@@ -290,6 +298,10 @@ class GoalLevel:
     #: simulator options this level trains under (the schedule's: ``{}`` for the
     #: simulator's own), as ``((name, value), ...)``
     sim_options: tuple[tuple[str, float], ...] = ()
+    #: the schedule's earlier values, as ``sim_options`` each, that a ``review_share`` of
+    #: episodes runs on instead
+    sim_review: tuple[tuple[tuple[str, float], ...], ...] = ()
+    review_share: float = 0.0
 
     @property
     def goal_metric(self) -> Literal["tilt"] | None:
@@ -302,7 +314,9 @@ class GoalLevel:
                 "tolerance": self.tolerance, "yaw_direction": self.yaw_direction,
                 "tilt_heading": self.tilt_heading,
                 "tilt_heading_spread": self.tilt_heading_spread, "task_share": self.task_share,
-                "sim_options": dict(self.sim_options)}
+                "sim_options": dict(self.sim_options),
+                "sim_review": [dict(r) for r in self.sim_review],
+                "review_share": self.review_share}
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> GoalLevel:
@@ -313,8 +327,13 @@ class GoalLevel:
                    None if heading is None else float(heading),
                    float(data.get("tilt_heading_spread", 0.4)),
                    float(data.get("task_share", 0.0)),
-                   tuple((str(k), float(v)) for k, v in
-                         (data.get("sim_options") or {}).items()))
+                   _pairs(data.get("sim_options") or {}),
+                   tuple(_pairs(r) for r in data.get("sim_review") or []),
+                   float(data.get("review_share", 0.0)))
+
+
+def _pairs(options: dict[str, Any]) -> tuple[tuple[str, float], ...]:
+    return tuple((str(k), float(v)) for k, v in options.items())
 
 
 class GoalCurriculum:
@@ -347,7 +366,8 @@ class GoalCurriculum:
         o = self.options
         return GoalLevel(o.stages[self.stage_index], self.max_angle, o.min_angle,
                          self.tolerance, o.yaw_direction, o.tilt_heading,
-                         o.tilt_heading_spread, o.task_goal_share, self.sim_options)
+                         o.tilt_heading_spread, o.task_goal_share, self.sim_options,
+                         self._sim_review, o.schedule.review_share)
 
     @property
     def sim_options(self) -> tuple[tuple[str, float], ...]:
@@ -357,6 +377,13 @@ class GoalCurriculum:
         if s.option is None:
             return ()
         return ((s.option, float(s.values[self.schedule_index])),)
+
+    @property
+    def _sim_review(self) -> tuple[tuple[tuple[str, float], ...], ...]:
+        s = self.options.schedule
+        if s.option is None or s.review_share <= 0:
+            return ()
+        return tuple(((s.option, float(v)),) for v in s.values[:self.schedule_index])
 
     @property
     def _goals_done(self) -> bool:

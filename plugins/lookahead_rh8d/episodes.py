@@ -170,6 +170,7 @@ class EnvBatch:
         self.goal_level = level
         self._wanted = () if level is None else tuple(level.sim_options)
         self._on_level = np.array([c == self._wanted for c in self._copy_options])
+
         # a level may score goals otherwise than the task: a looser training tolerance,
         # or (the roll stage) the tilt metric; rewards and goal draws then use a copy
         own = self.task.options
@@ -185,6 +186,17 @@ class EnvBatch:
         elif self._scored.options.model_dump(include=keys) != wanted:
             task = self.options.task.model_copy(update=wanted)
             self._scored = build_task(self.options.model_copy(update={"task": task}))
+
+    def _episode_options(self, i: int) -> tuple[tuple[str, float], ...]:
+        """The simulator options copy ``i``'s new episode runs under: the level's, or
+        for a review share of episodes one of its schedule's earlier values."""
+        level = self.goal_level
+        if level is None or level.review_share <= 0 or not level.sim_review:
+            return self._wanted  # no draw at all: the spawns' streams unchanged
+        rng = self._np[i]
+        if rng.random() >= level.review_share:
+            return self._wanted
+        return level.sim_review[int(rng.integers(len(level.sim_review)))]
 
     def _new_goal(self, i: int) -> None:
         current = torch.from_numpy(self.state[i, self.quat])
@@ -253,10 +265,11 @@ class EnvBatch:
         self.ep_successes[i] = 0
         self._teacher_pending[i] = False
         self._limit[i] = self.max_steps
-        if self._copy_options[i] != self._wanted:
-            self.physics.set_object(i, self.options.model_copy(update=dict(self._wanted)))
-            self._copy_options[i] = self._wanted
-            self._on_level[i] = True
+        wanted = self._episode_options(i)
+        if self._copy_options[i] != wanted:
+            self.physics.set_object(i, self.options.model_copy(update=dict(wanted)))
+            self._copy_options[i] = wanted
+        self._on_level[i] = wanted == self._wanted
         if self._start_from_teacher(i):
             return
         if self._restart(i):

@@ -234,3 +234,24 @@ def test_a_schedule_the_simulator_cannot_follow_is_refused(options, schedule, ma
         env.set_curriculum(GoalCurriculumOptions(enabled=True, stages=["any"],
                                                  start_angle=math.pi, schedule=schedule))
     env.close()
+
+
+def test_a_review_share_runs_episodes_on_earlier_values_and_leaves_them_uncounted() -> None:
+    review = ROUNDING.model_copy(update={"schedule": ROUNDING.schedule.model_copy(
+        update={"review_share": 0.5})})
+    env, radius = _hand("mujoco", 8, task={"max_episode_steps": 2})
+    env.set_curriculum(review)
+    env.load_curriculum_state({**env.curriculum_state(), "schedule_index": 1})
+    state, _ = env.reset(0)
+    hold = _hold(state, env)
+    rounded, counted = 0, 0
+    for _ in range(3):  # three episodes of every copy
+        rounded += sum(radius(i) > 0 for i in range(8))
+        before = env.curriculum_state()["goals_seen"]
+        env.step(hold)
+        assert env.step(hold).truncated.all()
+        counted += env.curriculum_state()["goals_seen"] - before
+    # about half of the 24 episodes ran on the earlier, rounded cube; only the others'
+    # goals were counted
+    assert 4 <= rounded <= 20 and counted == 24 - rounded
+    env.close()

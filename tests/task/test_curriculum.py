@@ -476,3 +476,13 @@ def test_pi_written_to_five_places_is_the_widest() -> None:
                      schedule={"option": "rounding", "values": [0.5, 0.0], "window": 1})
     assert c2.record(1, 0) and c2.level.sim_options == (("rounding", 0.0),)
     assert c.level.max_angle == pytest.approx(math.pi)
+
+
+def test_a_review_share_offers_the_values_before_the_current_one() -> None:
+    c = _scheduled(review_share=0.5, window=1)
+    assert c.level.sim_review == () and c.level.review_share == 0.5
+    assert c.record(1, 0) and c.record(1, 0)
+    assert c.level.sim_options == (("rounding", 0.0),)
+    assert c.level.sim_review == ((("rounding", 0.5),), (("rounding", 0.25),))
+    assert GoalLevel.from_json(c.level.to_json()) == c.level
+    assert _scheduled().level.sim_review == ()  # none without a review share
