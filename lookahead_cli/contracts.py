@@ -308,7 +308,10 @@ class CurriculumEnv(Protocol):
         ``options.restarts`` (``share`` above 0: start that share of episodes from
         archived states) is part of the request: a simulator that cannot set its copies
         to a state must refuse it with a :class:`~lookahead_cli.errors.UserError`
-        rather than ignore it.
+        rather than ignore it. So is ``options.schedule`` (a simulator option stepped
+        through values, taken by each copy at its next episode start, with the level's
+        ``sim_options``): a simulator that cannot change that option during a run, or
+        refuses one of its values, raises a ``UserError`` too.
         """
         ...
 
