@@ -179,3 +179,12 @@ def test_a_rounding_schedule_is_logged_checkpointed_and_evaluated_at_its_value(t
     assert result.exit_code == 0, result.output
     row = json.loads(result.stdout)["rows"][-1]
     assert row["curriculum"]["stage_name"] == "any (rounding 0.5)"
+    # --resume continues the schedule where the checkpoint holds it (here moved on by hand)
+    trainer = run / "checkpoints" / "last" / "trainer.json"
+    state = json.loads(trainer.read_text())
+    state["curriculum"]["schedule_index"] = 1
+    trainer.write_text(json.dumps(state))
+    result = runner.invoke(app, ["train-policy", "--resume", str(run), "--steps", "96",
+                                 "--json"])
+    assert result.exit_code == 0, result.output
+    assert [r["curriculum_rounding"] for r in _rows(run) if r["step"] > 64] == [0.0]
