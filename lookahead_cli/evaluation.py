@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .contracts import Planner, Policy, Task, VectorEnv
+from .contracts import GoalGeometry, Planner, Policy, Task, VectorEnv
 from .errors import UserError
 from .metrics import mean_ci95
 
@@ -106,6 +106,10 @@ class EpisodeResult:
         length: control steps until reset.
         successes: goals reached (consecutive successes).
         fell: the episode ended by the task (terminated) rather than the time limit.
+        closest: for a task with :class:`~lookahead_cli.contracts.GoalGeometry`, the
+            closest approach (rad) to the episode's last goal, the one it did not reach
+            (0 when it ended on a success): how near a policy that reaches no goal
+            came. ``None`` for other tasks.
     """
 
     episode: int
@@ -115,6 +119,7 @@ class EpisodeResult:
     length: int
     successes: int
     fell: bool
+    closest: float | None = None
 
     @property
     def average_reward(self) -> float:
@@ -170,6 +175,7 @@ def evaluate(
         raise UserError(f"episodes must be at least 1, got {episodes}")
     n, action_size = env.num_envs, env.task.action_size
     limit = 2 * int(env.max_episode_steps) + 10
+    geometry = env.task if isinstance(env.task, GoalGeometry) else None
     out: list[EpisodeResult] = []
     for wave in range(math.ceil(episodes / n)):
         wseed = wave_seed(seed, wave, n)
@@ -181,6 +187,7 @@ def evaluate(
         total = np.zeros(n, dtype=np.float64)
         length = np.zeros(n, dtype=np.int64)
         successes = np.zeros(n, dtype=np.int64)
+        closest = np.full(n, np.inf)  # to the goal in force, since it was drawn
         steps = 0
         while active.any():
             rows = np.flatnonzero(active)
@@ -190,17 +197,26 @@ def evaluate(
             res = env.step(action)
             total[rows] += res.reward[rows]
             length[rows] += 1
+            reached = np.zeros(n, dtype=bool)
             if "success" in res.info:
-                successes[rows] += np.asarray(res.info["success"], dtype=bool)[rows]
+                reached = np.asarray(res.info["success"], dtype=bool)
+                successes[rows] += reached[rows]
+            if geometry is not None:
+                with torch.no_grad():
+                    d = geometry.rotation_distance(torch.as_tensor(res.info["final_state"]),
+                                                   torch.as_tensor(goal))
+                closest = np.minimum(closest, d.double().numpy())
             done = (np.asarray(res.terminated) | np.asarray(res.truncated)) & active
             for i in np.flatnonzero(done):
+                near = None if geometry is None else 0.0 if reached[i] else float(closest[i])
                 stats = EpisodeResult(wave * n + int(i), wseed, int(i), float(total[i]),
                                      int(length[i]), int(successes[i]),
-                                     bool(res.terminated[i]))
+                                     bool(res.terminated[i]), near)
                 out.append(stats)
                 if on_episode is not None:
                     on_episode(stats)
             active &= ~done
+            closest[reached | done] = np.inf  # a new goal (or episode) from here
             state, goal = res.state, res.goal
             steps += 1
             if steps > limit:
@@ -325,6 +341,7 @@ def summarize(
     mean_len = float(np.mean([s.length for s in stats])) if stats else float("nan")
     tps = max_episode_steps / mean_s if stats and mean_s > 0 else None
     runtime = tps * seconds_per_step if tps is not None and seconds_per_step is not None else None
+    near = [s.closest for s in stats if s.closest is not None]
     return {
         "method": method,
         **context,
@@ -336,6 +353,9 @@ def summarize(
         "consecutive_successes_ci95": [lo_s, hi_s],
         "episode_length": mean_len,
         "fall_rate": float(np.mean([s.fell for s in stats])) if stats else float("nan"),
+        # how near the episodes came to the goal they did not reach (GoalGeometry tasks)
+        "closest_approach": {"mean": float(np.mean(near)), "median": float(np.median(near))}
+        if near else None,
         "timesteps_per_success": tps,
         "runtime_per_success_s": runtime,
         "seconds_per_step": seconds_per_step,
@@ -374,7 +394,7 @@ def episodes_csv(results: dict[str, Sequence[EpisodeResult]]) -> str:
     import io
 
     columns = ["method", "episode", "seed", "env_index", "total_reward", "length",
-               "average_reward", "successes", "fell"]
+               "average_reward", "successes", "fell", "closest"]
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
     writer.writeheader()

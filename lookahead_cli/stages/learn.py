@@ -116,7 +116,8 @@ def _summary(stats: list[EpisodeResult], max_steps: int) -> dict[str, Any]:
     return {"goals_per_episode": row["consecutive_successes"],
             "goals_ci95": row["consecutive_successes_ci95"],
             "episode_length": row["episode_length"], "fall_rate": row["fall_rate"],
-            "average_reward": row["average_reward"]["mean"]}
+            "average_reward": row["average_reward"]["mean"],
+            "closest_approach": (row["closest_approach"] or {}).get("median")}
 
 
 class _RunEval:
@@ -139,8 +140,9 @@ class _RunEval:
                             if starts.get("share", 0) > 0 and saved.get("demos") else None)
         self.demos = Path(saved["demos"]) if self.demo_starts is not None else None
         self._teacher: TeacherStarts | None = None
+        # "results": the version of what a cached result holds (2: closest approach)
         settings = {"episodes": cfg.episodes, "num_envs": cfg.num_envs, "seed": cfg.seed,
-                    "sim": self.sim.model_dump(mode="json")}
+                    "sim": self.sim.model_dump(mode="json"), "results": 2}
         self.key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:10]
 
     def cached(self, name: str) -> Path:
@@ -309,11 +311,13 @@ def _markdown(rows: list[dict[str, Any]], cfg: LearnBenchConfig) -> str:
         f"seed {cfg.seed}. *task*: the run's task and goals; *curriculum*: the "
         "curriculum's goals at that checkpoint (frozen); *teacher*: every episode from "
         "the run's demo_starts within the window (steps before the teacher's success) "
-        "its schedule had at that checkpoint.",
+        "its schedule had at that checkpoint. *closest*: the median over episodes of the "
+        "closest approach (rad) to the last goal, the one not reached (0 for an episode "
+        "that ended on a success): how near a policy that reaches few goals comes.",
         "",
-        "| run | samples | task goals/ep | 95% CI | falls | curriculum stage | widest (rad) "
-        "| curriculum goals/ep | teacher window | teacher goals/ep |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| run | samples | task goals/ep | 95% CI | falls | closest (rad) | curriculum stage "
+        "| widest (rad) | curriculum goals/ep | teacher window | teacher goals/ep |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         t, c, d = r["task"], r.get("curriculum"), r.get("teacher")
@@ -321,6 +325,7 @@ def _markdown(rows: list[dict[str, Any]], cfg: LearnBenchConfig) -> str:
         lines.append(
             f"| {Path(r['run']).name} | {r['step']:,} | {_fmt(t['goals_per_episode'])} | "
             f"[{_fmt(lo)}, {_fmt(hi)}] | {_fmt(t['fall_rate'])} | "
+            f"{_fmt(t.get('closest_approach'))} | "
             f"{c['stage_name'] if c else '-'} | {_fmt(c['max_angle']) if c else '-'} | "
             f"{_fmt(c['goals_per_episode']) if c else '-'} | "
             f"{_fmt(d['lookback'], '.0f') if d else '-'} | "
@@ -328,16 +333,21 @@ def _markdown(rows: list[dict[str, Any]], cfg: LearnBenchConfig) -> str:
     return "\n".join(lines)
 
 
+def _blank(v: Any) -> Any:
+    return "" if v is None else v
+
+
 def _csv(rows: list[dict[str, Any]]) -> str:
     head = ("run,checkpoint,step,task_goals_per_episode,task_episode_length,task_fall_rate,"
-            "curriculum_stage,curriculum_max_angle,curriculum_goals_per_episode,"
+            "task_closest_approach,curriculum_stage,curriculum_max_angle,curriculum_goals_per_episode,"
             "teacher_lookback,teacher_goals_per_episode")
     out = [head]
     for r in rows:
         t, c, d = r["task"], r.get("curriculum") or {}, r.get("teacher") or {}
         out.append(",".join(str(v) for v in (
             r["run"], r["checkpoint"], r["step"], t["goals_per_episode"], t["episode_length"],
-            t["fall_rate"], c.get("stage_name", ""), c.get("max_angle", ""),
+            t["fall_rate"], _blank(t.get("closest_approach")), c.get("stage_name", ""),
+            c.get("max_angle", ""),
             c.get("goals_per_episode", ""), d.get("lookback", ""),
             d.get("goals_per_episode", ""))))
     return "\n".join(out) + "\n"

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from lookahead_cli.contracts import StepResult, VectorEnv
 from lookahead_cli.evaluation import (
     EpisodeResult,
     PlannerController,
@@ -166,3 +167,59 @@ def test_timing_and_video_helpers():
     both = side_by_side(frames, other)
     assert len(both) == 6 and both[0].shape == (8, 32, 3)
     np.testing.assert_array_equal(both[-1][:, 16:], other[-1])
+
+
+class _ApproachTask:
+    """A task whose one state value is the distance (rad) to the goal."""
+
+    action_size = 1
+
+    def rotation_distance(self, state, goal):
+        return state[:, 0]
+
+    def goal_distance(self, state):
+        return torch.zeros(len(state))
+
+
+class _ApproachEnv(VectorEnv):
+    """Two copies that walk through fixed distances to their goal, four steps an
+    episode: copy 0 closes to 0.3 rad and backs off, copy 1 reaches its goal (0.05 rad,
+    under a 0.1 tolerance) on the last step."""
+
+    num_envs, max_episode_steps, control_dt = 2, 4, 0.1
+    PATHS = np.array([[0.6, 0.3, 0.5, 0.7], [0.8, 0.4, 0.2, 0.05]], dtype=np.float32)
+
+    def __init__(self):
+        self.task = _ApproachTask()
+        self.t = 0
+
+    def reset(self, seed=None):
+        self.t = 0
+        return np.ones((2, 1), np.float32), np.zeros((2, 1), np.float32)
+
+    def step(self, action):
+        d = self.PATHS[:, self.t].reshape(2, 1)
+        self.t += 1
+        end = np.full(2, self.t >= 4)
+        info = {"final_state": d.copy(), "success": d[:, 0] < 0.1}
+        return StepResult(d.copy(), np.zeros((2, 1), np.float32), np.zeros(2, np.float32),
+                          np.zeros(2, bool), end, info)
+
+
+class _Still(PolicyController):
+    def __init__(self):
+        pass
+
+    def act(self, state, goal):
+        return torch.zeros(len(state), 1)
+
+
+def test_the_closest_approach_is_to_the_last_goal_and_zero_after_a_success():
+    """Evaluation records, per episode, how near it came to the goal it did not reach."""
+    stats = evaluate(_ApproachEnv(), _Still(), episodes=2, seed=0, device=CPU)
+    assert [s.closest for s in stats] == pytest.approx([0.3, 0.0])
+    row = summarize(stats, method="ppo", max_episode_steps=4)
+    assert row["closest_approach"]["median"] == pytest.approx(0.15)
+    # a task without the capability has none
+    assert summarize([EpisodeResult(0, 0, 0, 1.0, 4, 0, False)], method="ppo",
+                     max_episode_steps=4)["closest_approach"] is None
