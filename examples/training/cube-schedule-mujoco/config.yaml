@@ -1,0 +1,181 @@
+seed: 32
+device: auto
+sim:
+  name: mujoco
+  options:
+    object: cube
+    actuation: full
+    wrist_adduction: false
+    wrist_adduction_range: 0.7854
+    density: 1.0
+    size: 1.0
+    rounding: 0.0
+    num_workers: 2
+    worker_spin_ms: 3.0
+    start_method: fork
+    timestep: 0.004166666666666667
+    substeps: 4
+    wrist_force: 20.0
+    finger_force: 1.0
+    max_joint_velocity: 2.0
+    tendon_stiffness: 2000.0
+    joint_stiffness: 0.1
+    moment_arm: 0.0035
+    closure_margin: 0.25
+    reset_position_noise: 0.01
+    reset_joint_noise: 0.2
+    drop_height: 0.005
+    task:
+      dist_scale: -10.0
+      rot_scale: 1.0
+      rot_eps: 0.1
+      action_penalty_scale: -0.0002
+      action_smoothing_scale: -0.01
+      action_rate_scale: 0.0
+      progress_scale: 20.0
+      reach_goal_bonus: 250.0
+      fall_penalty: -5.0
+      success_tolerance: 0.1
+      fall_distance: 0.2
+      goal_metric: rotation
+      goal_mode: any
+      spawn_mode: resting
+      action_mode: absolute
+      relative_step: 0.05
+      target_moving_average: 1.0
+      include_angular_velocity: true
+      include_setpoints: false
+      max_episode_steps: 600
+    integrator: implicitfast
+    solver: Newton
+    solver_iterations: 50
+    cone: elliptic
+    impratio: 1.0
+    noslip_iterations: 0
+    armature: 0.0001
+    friction: 0.8
+    torsional_friction: 0.005
+    condim: 3
+    contact_timeconst: 0.0084
+    limit_timeconst: 0.0084
+    gravity_compensation: true
+    joint_damping_scale: 0.0
+    position_kp: 10.0
+    position_kv: 0.05
+    wrist_kp: 200.0
+    wrist_kv: 1.0
+    servo_dampratio: null
+    velocity_feedforward: false
+    tendon_joint_damping: 0.02
+    tendon_joint_quadratic_damping: 0.004
+    tendon_timeconst: 0.0
+    tendon_ramp_time: 0.0
+policy:
+  name: ppo
+  options:
+    trunk_units:
+    - 256
+    - 128
+    - 64
+    head_units: []
+    activation: elu
+    std_mode: head
+    init_std: 1.0
+    min_log_std: -1.05
+    max_log_std: 0.0
+    value_network: shared
+    critic_units: null
+    horizon_length: 64
+    step_groups: 1
+    gamma: 0.99
+    gae_lambda: 0.95
+    reward_scale: 0.01
+    bootstrap_truncation: true
+    mini_epochs: 5
+    num_minibatches: 16
+    learning_rate: 0.0005
+    lr_schedule: adaptive
+    kl_threshold: 0.016
+    min_lr: 1.0e-06
+    max_lr: 0.01
+    clip_ratio: 0.2
+    clip_value: true
+    critic_coef: 4.0
+    entropy_coef: 0.0
+    bounds_loss_coef: 0.1
+    max_grad_norm: 1.0
+    normalize_input: true
+    obs_clip: 5.0
+    normalize_value: true
+    normalize_advantage: true
+    bc_coef: 0.5
+    bc_decay: 0.995
+    bc_pretrain_epochs: 20
+    bc_batch_size: 512
+    bc_pretrain_std: null
+    games_to_track: 100
+    save_every: 25
+    save_last_every: 20
+    save_best_after: 20
+    keep_checkpoints: 1000
+num_envs: 1024
+steps: 80000000
+keep_transitions: false
+max_transitions: null
+torch_threads: 1
+print_every_s: 30.0
+demos: null
+max_demos: 200000
+init_from: SC1/checkpoints/last
+curriculum:
+  enabled: true
+  stages:
+  - any
+  start_angle: 3.141592653589793
+  angle_step: 0.2
+  min_angle: 0.2
+  promote_at: 0.6
+  demote_at: null
+  window: 256
+  yaw_direction: both
+  tilt_heading: null
+  tilt_heading_spread: 0.4
+  start_tolerance: null
+  task_goal_share: 0.0
+  tolerance_decay: 0.85
+  restarts:
+    share: 0.0
+    min_tilt: 0.15
+    tilt_heading: null
+    tilt_heading_spread: 0.4
+    max_speed: 0.05
+    max_angular_speed: 3.0
+    max_distance: 0.04
+    capacity: 4096
+    add_per_step: 4
+    pool: 64
+    refresh_every: 64
+  schedule:
+    option: rounding
+    values:
+    - 0.5
+    - 0.4
+    - 0.3
+    - 0.2
+    - 0.15
+    - 0.1
+    - 0.05
+    - 0.0
+    promote_at: 0.12
+    demote_at: 0.06
+    window: 2048
+    review_share: 0.3
+demo_starts:
+  share: 0.0
+  lookback: 200
+  episode_steps: null
+  start_lookback: null
+  lookback_step: 10
+  widen_at: 0.5
+  window: 256
+  hindsight: 0
