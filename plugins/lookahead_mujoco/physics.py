@@ -276,6 +276,7 @@ class MuJoCoPhysics:
                 width, height) or self._render_model is not model:
             if self._renderer is not None:
                 self._renderer.close()
+                self._renderer = self._render_model = None
             try:
                 self._renderer = mujoco.Renderer(model, height, width)
                 self._render_model = model
