@@ -148,7 +148,11 @@ class OnPolicyRunner:
         self.best_score = float(best) if best is not None else -math.inf
         self.episodes.load_json(trainer.get("episodes", {}))
         if isinstance(self.env, CurriculumEnv):
-            self.env.load_curriculum_state(trainer.get("curriculum") or {})
+            try:
+                self.env.load_curriculum_state(trainer.get("curriculum") or {})
+            except ValueError as err:  # a checkpoint beside another run's config
+                raise UserError(f"{directory}: {err}; the run's config.yaml names a "
+                                "different curriculum") from err
         self.last_saved = (Path(directory), self.step)
 
     def warm_start(self, directory: Path) -> None:

@@ -188,3 +188,21 @@ def test_a_rounding_schedule_is_logged_checkpointed_and_evaluated_at_its_value(t
                                  "--json"])
     assert result.exit_code == 0, result.output
     assert [r["curriculum_rounding"] for r in _rows(run) if r["step"] > 64] == [0.0]
+
+
+def test_a_checkpoint_whose_schedule_does_not_fit_the_config_is_a_one_line_error(tmp_path):
+    run = tmp_path / "run"
+    schedule = ["--set", "curriculum.enabled=true", "--set", "curriculum.stages=[any]",
+                "--set", "curriculum.start_angle=3.14159",
+                "--set", "curriculum.schedule.option=rounding",
+                "--set", "curriculum.schedule.values=[0.5,0.0]"]
+    result = runner.invoke(app, ["train-policy", *HAND[:15], *schedule, "--steps", "32",
+                                 "--run-dir", str(run)])
+    assert result.exit_code == 0, result.output
+    trainer = run / "checkpoints" / "last" / "trainer.json"
+    state = json.loads(trainer.read_text())
+    state["curriculum"]["schedule_index"] = 7
+    trainer.write_text(json.dumps(state))
+    result = runner.invoke(app, ["train-policy", "--resume", str(run), "--steps", "64"])
+    assert result.exit_code == 2
+    assert "schedule value 7" in result.output and "Traceback" not in result.output
